@@ -1,0 +1,411 @@
+"""Experiment configs: YAML -> frozen dataclasses, every value checked before anything runs.
+
+The keys, their units and defaults are documented in ``experiments/README.md`` (generated
+from the field metadata here by ``fps-qp config-keys``). SI units throughout: metres,
+radians, seconds; degrees only where a key ends in ``_deg``.
+
+Weights that multiply a squared length (``weights.primary``, ``weights.obstacle``) are in
+1/m^2: the paper's 0.1 and 20 "per mm^2" become 1e5 and 2e7.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import re
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .errors import ConfigError
+from .methods.solvers import CLOSED_FORM, available_solvers
+from .planning.settings import PlannerSettings
+from .scheduling.fps import FpsSettings
+
+__all__ = [
+    "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
+    "ControllerConfig", "WeightsConfig", "GradientConfig", "METHODS",
+    "load_config", "config_from_dict", "config_to_dict", "parse_overrides",
+]
+
+METHODS = ("fps", "wln", "ggpm", "clik")
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e5`` and ``1.0e5`` as floats, as YAML 1.2 does (1.1 wants ``1.0e+5``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def yaml_load(text: str):
+    """Parse YAML text with fps-qp's loader."""
+    return yaml.load(text, Loader=_Loader)
+
+
+def _meta(doc: str, unit: str = "", lo: float | None = None, hi: float | None = None,
+          lo_open: bool = False, choices: tuple | None = None, length: int | None = None) -> dict:
+    return {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open,
+            "choices": choices, "length": length}
+
+
+def _f(default: Any, *args: Any, **kw: Any) -> Any:
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata=_meta(*args, **kw))
+    return field(default=default, metadata=_meta(*args, **kw))
+
+
+@dataclass(frozen=True)
+class PlanarChainConfig:
+    links: int = _f(5, "number of links (= revolute joints)", lo=1)
+    link_length: float = _f(0.067, "length of every link", "m", lo=0, lo_open=True)
+    joint_limit_deg: float = _f(100.0, "symmetric joint limit", "deg", lo=0, hi=180, lo_open=True)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    planar_chain: PlanarChainConfig | None = _f(None, "a generated planar chain (exactly one of planar_chain, urdf)")
+    urdf: str | None = _f(None, "URDF file, relative to the config file (or a bundled name such as planar_5link.urdf)")
+    initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default all zeros", "deg")
+    end_effector: str = _f("tip", "end-effector frame name")
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    center: tuple[float, ...] = _f((0.0, 0.0), "centre", "m", length=2)
+    radius: float = _f(0.012, "radius", "m", lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    goal: tuple[float, ...] = _f((0.002, 0.140), "end-effector goal", "m", length=2)
+    obstacles: tuple[ObstacleConfig, ...] = _f((), "circular obstacles (vertical cylinders)")
+    obstacle_influence: float = _f(0.02, "d0 of the obstacle task, from the obstacle surface", "m", lo=0)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    method: str = _f("fps", "IK method", choices=METHODS)
+    solver: str = _f(CLOSED_FORM, "closed-form (Eq. 22) or a qpsolvers backend name (Eq. 19 as a QP)")
+    tolerance: float = _f(0.005, "a waypoint is reached within this distance", "m", lo=0, lo_open=True)
+    max_iterations: int = _f(200_000, "iteration budget of the whole run", lo=1)
+    max_wall_time_s: float = _f(600.0, "wall-time budget of the IK loop", "s", lo=0, lo_open=True)
+    stall_iterations: int = _f(5000, "fail (budget) after this many iterations without getting closer to the waypoint; 0 = never", lo=0)
+    dt: float = _f(0.01, "integration step", "s", lo=0, lo_open=True)
+    gain: float = _f(10.0, "K of the common rule xdot = K (x_d - x); 10 as CLIK's K_P", "1/s", lo=0, lo_open=True)
+    max_tip_speed: float = _f(0.5, "clip of the commanded end-effector speed", "m/s", lo=0, lo_open=True)
+    path_speed: float = _f(0.05, "CLIK's feed-forward speed along the path", "m/s", lo=0)
+    hard_joint_limits: bool = _f(False, "QP only: box bounds keep every joint inside its limits")
+    max_joint_speed: float | None = _f(None, "QP only: joint speed bound (AX-12: about 6)", "rad/s", lo=0, lo_open=True)
+    obstacle_dampers: bool = _f(False, "QP only: velocity-damper inequalities keep clearance >= safety_distance")
+    damper_gain: float = _f(0.5, "xi of the velocity damper", lo=0, hi=1, lo_open=True)
+    safety_distance: float = _f(0.002, "d_s of the velocity damper, from the obstacle surface", "m", lo=0)
+    damper_influence: float = _f(0.03, "a pair gets a damper row below this clearance", "m", lo=0, lo_open=True)
+    self_collision: bool = _f(True, "fail when two non-adjacent links cross")
+
+
+@dataclass(frozen=True)
+class WeightsConfig:
+    primary: float = _f(1.0e5, "W of the end-effector task (paper: 0.1 per mm^2)", "1/m^2", lo=0)
+    obstacle: float = _f(2.0e7, "Wc of the obstacle task (paper: 20 per mm^2)", "1/m^2", lo=0)
+    joint_limit: float = _f(50.0, "W_W, peak of the joint-limit weight Eq. (10)", "1/rad^2", lo=0)
+    damping: float = _f(50.0, "Ws, singularity damping Eq. (8)", "1/rad^2", lo=0)
+    joint_limit_margin_deg: float = _f(10.0, "rho of Eq. (10): width of the ramp inside each limit", "deg",
+                                       lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class GradientConfig:
+    alpha: float = _f(1.0, "step along -grad z (GGPM, CLIK)", lo=0)
+    damping: float | None = _f(None, "rho of the damped pseudo-inverse; default sqrt(weights.damping / weights.primary), the WLN damping", "m", lo=0)
+    kp: float = _f(10.0, "K_P of CLIK (Eq. 26)", "1/s", lo=0)
+    joint_limit_gain: float = _f(1.0, "k_l of the joint-limit potential", lo=0)
+    obstacle_gain: float = _f(1.0e-5, "eta of the obstacle potential eta (1/c - 1/d0)^2", "m^2", lo=0)
+    singularity_gain: float = _f(1.0, "k_s of the manipulability term -k_s sqrt(det(J J^T))", "1/m^2", lo=0)
+
+
+@dataclass(frozen=True)
+class Config:
+    """A fully resolved experiment.
+
+    Attributes:
+        source: The file it came from ("" when built in code); relative paths resolve against it.
+    """
+
+    robot: RobotConfig = field(default_factory=lambda: RobotConfig(planar_chain=PlanarChainConfig()))
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    weights: WeightsConfig = field(default_factory=WeightsConfig)
+    fps: FpsSettings = field(default_factory=FpsSettings)
+    gradient: GradientConfig = field(default_factory=GradientConfig)
+    source: str = ""
+
+    @property
+    def name(self) -> str:
+        return Path(self.source).stem if self.source else "run"
+
+    def replace(self, overrides: Mapping[str, Any] | list[str]) -> "Config":
+        """A copy with dotted-key overrides applied and validated again."""
+        data = config_to_dict(self)
+        _apply_overrides(data, parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides),
+                         self.source or None)
+        return config_from_dict(data, self.source or None)
+
+
+_SECTIONS = {"robot": RobotConfig, "scene": SceneConfig, "planner": PlannerSettings,
+             "controller": ControllerConfig, "weights": WeightsConfig, "fps": FpsSettings,
+             "gradient": GradientConfig}
+
+
+# -- loading ------------------------------------------------------------------------------
+
+def load_config(path: str | Path, overrides: Mapping[str, Any] | list[str] | None = None) -> Config:
+    """Read, override and validate a YAML config.
+
+    Args:
+        path: The YAML file.
+        overrides: ``["controller.solver=osqp", ...]`` (values parsed as YAML) or a dict
+            of dotted keys.
+
+    Raises:
+        ConfigError: The file is missing or malformed, or a value is invalid; the message
+            names the key and the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("", "config file not found", path)
+    try:
+        data = yaml_load(path.read_text())
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError("", f"YAML syntax error at {where}{problem}", path) from err
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError("", f"the top level must be a mapping of sections, got {type(data).__name__}", path)
+    if overrides:
+        _apply_overrides(data, parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides),
+                         path)
+    return config_from_dict(data, path)
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` -> ``{"a.b": 1, "c": [1, 2]}``, values parsed as YAML."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(key or item, f"--set needs dotted.key=value, got {item!r}")
+        try:
+            out[key] = yaml_load(value)
+        except yaml.YAMLError as err:
+            raise ConfigError(key, f"value {value!r} is not valid YAML") from err
+    return out
+
+
+def _apply_overrides(data: dict, overrides: Mapping[str, Any], file: str | Path | None) -> None:
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        node = data
+        for depth, part in enumerate(parts[:-1]):
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(".".join(parts[:depth + 1]), "is not a section; cannot set a key inside it", file)
+            node = child
+        node[parts[-1]] = value
+        # Naming one robot source replaces the other, so `--set robot.urdf=...` just works.
+        if parts[:1] == ["robot"] and len(parts) >= 2 and parts[1] in ("urdf", "planar_chain"):
+            other = "planar_chain" if parts[1] == "urdf" else "urdf"
+            data["robot"].pop(other, None)
+
+
+def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None) -> Config:
+    """Validate a plain mapping (as read from YAML) into a :class:`Config`.
+
+    Raises:
+        ConfigError: Naming the first offending key.
+    """
+    sections = _check_keys(data, _SECTIONS, "", file)
+    built = {name: _build(cls, sections.get(name), name, file) for name, cls in _SECTIONS.items()}
+    robot: RobotConfig = built["robot"]
+    has_chain = robot.planar_chain is not None or "planar_chain" in (sections.get("robot") or {})
+    if (robot.urdf is None) == (not has_chain):
+        raise ConfigError("robot", "give exactly one of robot.planar_chain and robot.urdf", file)
+    if has_chain and robot.planar_chain is None:
+        built["robot"] = dataclasses.replace(robot, planar_chain=PlanarChainConfig())
+    if robot.urdf is not None and file is not None:
+        base = Path(file).resolve().parent
+        resolved = (base / robot.urdf)
+        if resolved.is_file():
+            built["robot"] = dataclasses.replace(built["robot"], urdf=str(resolved))
+    controller: ControllerConfig = built["controller"]
+    if controller.solver != CLOSED_FORM and controller.solver not in available_solvers():
+        raise ConfigError("controller.solver",
+                          f"unknown or uninstalled QP solver {controller.solver!r}; use {CLOSED_FORM!r} or one of: "
+                          + ", ".join(available_solvers()), file)
+    hard = [k for k in ("hard_joint_limits", "obstacle_dampers") if getattr(controller, k)]
+    if controller.max_joint_speed is not None:
+        hard.append("max_joint_speed")
+    if hard and (controller.solver == CLOSED_FORM or controller.method in ("ggpm", "clik")):
+        raise ConfigError("controller." + hard[0],
+                          "hard constraints need the QP form: set controller.solver to a QP backend "
+                          f"({', '.join(available_solvers())}) with method wln or fps; the closed form "
+                          "cannot enforce inequalities", file)
+    for i, obstacle in enumerate(built["scene"].obstacles):
+        if not all(math.isfinite(v) for v in obstacle.center):
+            raise ConfigError(f"scene.obstacles[{i}].center", "must be finite", file)
+    return Config(**built, source=str(file) if file else "")
+
+
+def _check_keys(data: Any, allowed: Mapping[str, Any] | list[str], prefix: str, file) -> dict:
+    if data is None:
+        return {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(prefix or "", f"must be a mapping, got {type(data).__name__} {data!r}", file)
+    names = list(allowed)
+    for key in data:
+        if key not in names:
+            hint = difflib.get_close_matches(str(key), names, n=1)
+            dotted = f"{prefix}.{key}" if prefix else str(key)
+            why = f"unknown key" + (f"; did you mean {hint[0]!r}?" if hint else f"; valid keys: {', '.join(names)}")
+            raise ConfigError(dotted, why, file)
+    return dict(data)
+
+
+def _build(cls: type, data: Any, prefix: str, file) -> Any:
+    if data is None:
+        data = {}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    data = _check_keys(data, list(fields), prefix, file)
+    hints = typing.get_type_hints(cls)
+    values = {}
+    for name, value in data.items():
+        f = fields[name]
+        values[name] = _coerce(value, hints[name], f.metadata, f"{prefix}.{name}", file)
+    try:
+        return cls(**values)
+    except (ValueError, TypeError) as err:
+        raise ConfigError(prefix, str(err), file) from err
+
+
+def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _coerce(value, inner, meta, key, file)
+    if dataclasses.is_dataclass(hint):
+        return _build(hint, value, key, file)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(key, f"must be a list, got {type(value).__name__} {value!r}", file)
+        inner = args[0]
+        if len(args) > 1 and args[1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(key, f"must have {len(args)} values, got {len(value)}", file)
+            return tuple(_coerce(v, a, {}, f"{key}[{i}]", file) for i, (v, a) in enumerate(zip(value, args)))
+        length = meta.get("length")
+        if length is not None and len(value) != length:
+            raise ConfigError(key, f"must have {length} values, got {len(value)}", file)
+        return tuple(_coerce(v, inner, {}, f"{key}[{i}]", file) for i, v in enumerate(value))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(key, f"must be true or false, got {value!r}", file)
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise ConfigError(key, f"must be an integer, got {value!r}", file)
+        _check_range(value, meta, key, file)
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(key, f"must be a number, got {value!r}", file)
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(key, f"must be finite, got {value!r}", file)
+        _check_range(value, meta, key, file)
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(key, f"must be a string, got {value!r}", file)
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            hint_ = difflib.get_close_matches(value, choices, n=1)
+            raise ConfigError(key, f"must be one of {', '.join(choices)}, got {value!r}"
+                              + (f" (did you mean {hint_[0]!r}?)" if hint_ else ""), file)
+        return value
+    return value
+
+
+def _check_range(value: float, meta: Mapping, key: str, file) -> None:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        raise ConfigError(key, f"must be {'>' if meta.get('lo_open') else '>='} {lo:g}, got {value:g}", file)
+    if hi is not None and value > hi:
+        raise ConfigError(key, f"must be <= {hi:g}, got {value:g}", file)
+
+
+# -- output -------------------------------------------------------------------------------
+
+def config_to_dict(config: Config) -> dict:
+    """The config as plain data (lists, dicts, numbers), as written to ``result.json``."""
+    def plain(obj: Any) -> Any:
+        if dataclasses.is_dataclass(obj):
+            return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        if isinstance(obj, (list, tuple)):
+            return [plain(v) for v in obj]
+        return obj
+    data = plain(config)
+    data.pop("source", None)
+    if data["robot"]["planar_chain"] is None:
+        data["robot"].pop("planar_chain")
+    if data["robot"]["urdf"] is None:
+        data["robot"].pop("urdf")
+    return data
+
+
+def describe_keys() -> list[tuple[str, str, str, str]]:
+    """``(dotted key, default, unit, doc)`` for every key, for the docs."""
+    rows = []
+
+    def walk(cls: type, prefix: str) -> None:
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            key = f"{prefix}.{f.name}"
+            hint = hints[f.name]
+            inner = [a for a in typing.get_args(hint) if a is not type(None)]
+            nested = hint if dataclasses.is_dataclass(hint) else (inner[0] if inner and dataclasses.is_dataclass(inner[0]) else None)
+            default = f.default if f.default is not dataclasses.MISSING else (
+                f.default_factory() if f.default_factory is not dataclasses.MISSING else "")
+            if nested is not None and key != "scene.obstacles":
+                walk(nested, key)
+                continue
+            rows.append((key, repr(default) if not isinstance(default, str) else default,
+                         f.metadata.get("unit", ""), f.metadata.get("doc", "")))
+
+    for name, cls in _SECTIONS.items():
+        walk(cls, name)
+    return rows

@@ -1,0 +1,212 @@
+"""The one IK loop every method runs through (Alg. 3, and Alg. 5 with a scheduler).
+
+For each waypoint ``x_d`` of the planned path the loop iterates ``q <- q + qdot dt`` until
+``||x_d - x(q)|| <= tolerance``; one iteration is one kinematics evaluation plus one solve.
+After every step it checks what the paper calls failure: a link inside an obstacle, two
+non-adjacent links crossing, a non-finite value, a solver without a solution, and the
+iteration and wall-time budgets. The loop never raises for these: it stops and says why.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import NoSolutionFound
+from .geometry import ObstaclePairs, link_obstacle_pairs, segment_distances, self_collision_pairs
+from .methods.base import Method
+from .robot import KinematicState, Robot
+from .scene import Scene
+from .scheduling import FpsScheduler, WeightChange
+from .tasks.base import StepInput
+
+__all__ = ["LoopSettings", "LoopOutcome", "run_loop", "configuration_faults", "commanded_velocity"]
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How the loop integrates and when it gives up.
+
+    Attributes:
+        dt: Integration step [s].
+        tolerance: A waypoint is reached within this distance [m].
+        gain: ``K`` of the common rule ``xdot = K (x_d - x)`` [1/s].
+        max_tip_speed: The commanded velocity is clipped to this norm [m/s].
+        path_speed: Speed of the path's feed-forward velocity ``xdot_d`` (CLIK) [m/s].
+        max_iterations: Iteration budget of the whole run.
+        max_wall_time_s: Wall-time budget of the whole loop [s].
+        stall_iterations: Fail (reason ``budget``) when the distance to the current waypoint
+            has not shrunk by 1 um for this many iterations; 0 disables the check.
+        self_collision: Check non-adjacent links for crossing.
+        task_rows: Rows of the tip position the task controls ((0, 1): the plane).
+    """
+
+    dt: float = 0.01
+    tolerance: float = 0.005
+    gain: float = 10.0
+    max_tip_speed: float = 0.5
+    path_speed: float = 0.05
+    max_iterations: int = 200_000
+    max_wall_time_s: float = 600.0
+    stall_iterations: int = 5000
+    self_collision: bool = True
+    task_rows: tuple[int, ...] = (0, 1)
+
+
+@dataclass
+class LoopOutcome:
+    """What the loop did; ``reason_code`` is None when the goal was reached."""
+
+    trajectory_q: np.ndarray
+    trajectory_tip: np.ndarray
+    trajectory_waypoint: np.ndarray
+    waypoints_reached: int
+    wall_time_s: float
+    min_clearance: float | None
+    reason_code: str | None = None
+    reason: str | None = None
+    weight_changes: list[WeightChange] = field(default_factory=list)
+    iterations_per_waypoint: list[int] = field(default_factory=list)
+
+    @property
+    def iterations(self) -> int:
+        return self.trajectory_q.shape[0] - 1
+
+
+def commanded_velocity(error: np.ndarray, settings: LoopSettings) -> np.ndarray:
+    """The common rule: ``xdot = K (x_d - x)``, clipped to ``max_tip_speed`` [m/s]."""
+    xdot = settings.gain * error
+    speed = float(np.linalg.norm(xdot))
+    return xdot if speed <= settings.max_tip_speed else xdot * (settings.max_tip_speed / speed)
+
+
+def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
+                         check_self: bool = True) -> tuple[str, str] | None:
+    """``(reason_code, reason)`` if the configuration collides, else None."""
+    if len(pairs):
+        worst = int(np.argmin(pairs.clearance))
+        if pairs.clearance[worst] < 0:
+            return ("collision",
+                    f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
+                    f"by {-pairs.clearance[worst] * 1000:.2f} mm")
+    if check_self and robot.n >= 3:
+        i, j = self_collision_pairs(robot.n)
+        starts, ends = state.link_starts, state.link_ends
+        dist = segment_distances(starts[i], ends[i], starts[j], ends[j])
+        hit = np.flatnonzero(dist <= 1e-9)
+        if hit.size:
+            return ("self_collision", f"links {i[hit[0]] + 1} and {j[hit[0]] + 1} cross")
+    return None
+
+
+def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, method: Method,
+             settings: LoopSettings, scheduler: FpsScheduler | None = None,
+             progress: Callable[[int, int, int], None] | None = None) -> LoopOutcome:
+    """Track every waypoint of ``path`` from ``q0``.
+
+    Args:
+        robot: The arm.
+        scene: Goal, obstacles and ``d0``.
+        path: Waypoints [m], shape (r, m); the last one is the goal.
+        q0: Start configuration [rad].
+        method: Computes ``qdot`` each iteration.
+        settings: Step rule and budgets.
+        scheduler: FPS, or None for constant weights.
+        progress: Called as ``progress(iteration, waypoints_reached, total)`` now and then.
+    """
+    rows = settings.task_rows
+    dt = settings.dt
+    tol = settings.tolerance
+    q = np.array(q0, dtype=float)
+    qs = [q.copy()]
+    state = robot.state(q)
+    pairs = link_obstacle_pairs(state, scene)
+    tips = [state.tip[list(rows)].copy()]
+    wps = [0]
+    min_clear = float(pairs.clearance.min()) if len(pairs) else None
+    per_waypoint: list[int] = []
+    wp = 0
+    on_wp = 0
+    best_error = np.inf      # closest approach to the current waypoint [m] ...
+    best_at = 0              # ... and the iteration (on this waypoint) it was reached
+    iteration = 0
+    code = reason = None
+    start = time.perf_counter()
+    next_report = start + 0.5
+
+    def finish() -> LoopOutcome:
+        return LoopOutcome(np.array(qs), np.array(tips), np.array(wps, dtype=int), wp,
+                           time.perf_counter() - start, min_clear, code, reason,
+                           list(scheduler.history) if scheduler else [], per_waypoint)
+
+    while True:
+        x = state.tip[list(rows)]
+        error = path[wp] - x
+        distance = float(np.linalg.norm(error))
+        if distance <= tol:
+            if scheduler is not None:
+                scheduler.on_waypoint_reached(iteration, wp)
+            per_waypoint.append(on_wp)
+            on_wp = 0
+            best_error, best_at = np.inf, 0
+            wp += 1
+            if wp == len(path):
+                return finish()
+            continue
+        if distance < best_error - 1e-6:
+            best_error, best_at = distance, on_wp
+        elif settings.stall_iterations and on_wp - best_at > settings.stall_iterations:
+            code, reason = "budget", (f"stalled: {settings.stall_iterations} iterations without getting closer "
+                                      f"to waypoint {wp + 1} of {len(path)} ({distance * 1000:.2f} mm away; "
+                                      "a singular configuration, or the secondary tasks outweigh the primary)")
+            return finish()
+        if iteration >= settings.max_iterations:
+            code, reason = "budget", (f"iteration budget of {settings.max_iterations} exhausted "
+                                      f"at waypoint {wp + 1} of {len(path)}")
+            return finish()
+        now = time.perf_counter()
+        if now - start > settings.max_wall_time_s:
+            code, reason = "budget", (f"wall-time budget of {settings.max_wall_time_s:g} s exhausted "
+                                      f"at waypoint {wp + 1} of {len(path)}")
+            return finish()
+        if progress is not None and now >= next_report:
+            progress(iteration, wp, len(path))
+            next_report = now + 0.5
+        if scheduler is not None:
+            scheduler.on_iteration(iteration, wp)
+        # The last waypoint is where the path comes to rest: no feed-forward beyond it.
+        feedforward = np.zeros_like(error)
+        if 0 < wp < len(path) - 1:
+            seg = path[wp] - path[wp - 1]
+            length = float(np.linalg.norm(seg))
+            if length > 0:
+                feedforward = seg * (settings.path_speed / length)
+        step = StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[list(rows)],
+                         error=error, xdot=commanded_velocity(error, settings),
+                         xdot_feedforward=feedforward, dt=dt,
+                         influence_distance=scene.obstacle_influence, task_rows=rows)
+        try:
+            qdot = method.step(step)
+        except NoSolutionFound as err:
+            code, reason = "solver_failed", f"at iteration {iteration + 1}: {err}"
+            return finish()
+        if not np.all(np.isfinite(qdot)):
+            code, reason = "non_finite", f"the joint velocity is not finite at iteration {iteration + 1}"
+            return finish()
+        q = q + qdot * dt
+        iteration += 1
+        on_wp += 1
+        state = robot.state(q)
+        pairs = link_obstacle_pairs(state, scene)
+        qs.append(q.copy())
+        tips.append(state.tip[list(rows)].copy())
+        wps.append(wp)
+        if len(pairs):
+            min_clear = min(min_clear, float(pairs.clearance.min()))
+        fault = configuration_faults(robot, state, pairs, settings.self_collision)
+        if fault is not None:
+            code, reason = fault[0], f"{fault[1]} at iteration {iteration}"
+            return finish()

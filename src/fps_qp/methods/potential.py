@@ -1,0 +1,114 @@
+"""The secondary objective ``z`` of the gradient-projection methods (Eq. 23, 28).
+
+``z`` gathers the same three secondary tasks as Eq. (19), as potentials to descend:
+
+- joint limits (Liegeois): ``k_l * sum(((q_i - q_mid,i) / (q_max,i - q_min,i))^2)``;
+- obstacles: ``eta * sum((1/c - 1/d0)^2)`` over the pairs with clearance ``c < d0``;
+- singularity: ``-k_s * sqrt(det(J J^T) + eps^2)``: minus the manipulability, regularised
+  so that its gradient stays finite at the stretched start, where ``det(J J^T) = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..tasks.base import StepInput
+
+__all__ = ["SecondaryPotential", "tip_jacobian_derivatives", "adjugate"]
+
+
+def tip_jacobian_derivatives(step: StepInput) -> np.ndarray:
+    """``dJ/dq_k`` of the task Jacobian for a serial chain, shape (n, m, n).
+
+    Column j of the linear Jacobian is ``omega_j x (p_tip - p_j)`` for a revolute joint
+    (the axis ``a_j`` with ``omega_j = 0`` for a prismatic one). Joint k upstream of j
+    rotates both factors rigidly, so ``dJ_j/dq_k = omega_k x J_j`` for ``k <= j``; a joint
+    downstream only moves the tip, so ``dJ_j/dq_k = omega_j x J_k`` for ``k > j``.
+    """
+    jac = step.state.tip_jacobian                # (3, n)
+    omega = step.state.jacobian_world[3:]        # (3, n) angular columns
+    n = jac.shape[1]
+    idx = np.arange(n)
+    lo = np.minimum.outer(idx, idx)              # (k, j) -> min(k, j)
+    hi = np.maximum.outer(idx, idx)
+    d = np.cross(omega.T[lo], jac.T[hi])         # (k, j, 3)
+    rows = list(step.task_rows)
+    return np.transpose(d, (0, 2, 1))[:, rows, :]  # (k, m, j)
+
+
+def adjugate(A: np.ndarray) -> np.ndarray:
+    """Adjugate of a small square matrix (exact for sizes 1-3, ``det * inv`` beyond)."""
+    m = A.shape[0]
+    if m == 1:
+        return np.ones((1, 1))
+    if m == 2:
+        return np.array([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]])
+    if m == 3:
+        c0, c1, c2 = A[:, 0], A[:, 1], A[:, 2]
+        return np.array([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)])
+    return np.linalg.det(A) * np.linalg.inv(A)
+
+
+@dataclass(frozen=True)
+class SecondaryPotential:
+    """``z(q)`` and its gradient for GGPM and CLIK.
+
+    Attributes:
+        lower, upper: Joint limits [rad].
+        joint_limit_gain: ``k_l`` [dimensionless].
+        obstacle_gain: ``eta`` [m^2]: with clearance in metres the term is dimensionless.
+        singularity_gain: ``k_s`` [1/m^2] for a planar task (manipulability has units m^m).
+        singularity_eps: ``eps`` of the regularisation [m^m].
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    joint_limit_gain: float = 1.0
+    obstacle_gain: float = 1e-5
+    singularity_gain: float = 1.0
+    singularity_eps: float = 1e-4
+
+    def _active(self, step: StepInput):
+        d0 = step.influence_distance
+        pairs = step.pairs
+        if d0 <= 0 or not len(pairs):
+            return pairs.select(np.zeros(len(pairs), bool))
+        # A pair in contact has no finite potential; clamp its clearance (the loop has failed by then).
+        return pairs.select(pairs.clearance < d0)
+
+    def value(self, step: StepInput) -> float:
+        """``z`` at the step's configuration."""
+        q = step.state.q
+        mid = 0.5 * (self.lower + self.upper)
+        z = self.joint_limit_gain * float(np.sum(((q - mid) / (self.upper - self.lower)) ** 2))
+        active = self._active(step)
+        if len(active):
+            c = np.maximum(active.clearance, 1e-6)
+            z += self.obstacle_gain * float(np.sum((1 / c - 1 / step.influence_distance) ** 2))
+        J = step.task_jacobian
+        z -= self.singularity_gain * float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0) + self.singularity_eps**2))
+        return z
+
+    def gradient(self, step: StepInput) -> np.ndarray:
+        """``grad z`` with respect to q, shape (n,)."""
+        q = step.state.q
+        span = self.upper - self.lower
+        grad = 2 * self.joint_limit_gain * (q - 0.5 * (self.lower + self.upper)) / span**2
+        active = self._active(step)
+        if len(active):
+            c = np.maximum(active.clearance, 1e-6)
+            # dc/dq = u^T J_sc = -J_c, so d/dq eta (1/c - 1/d0)^2 = 2 eta (1/c - 1/d0) / c^2 * J_c.
+            coef = 2 * self.obstacle_gain * (1 / c - 1 / step.influence_distance) / c**2
+            grad += coef @ active.rows(step.state, step.task_rows)
+        if self.singularity_gain:
+            J = step.task_jacobian
+            A = J @ J.T
+            dJ = tip_jacobian_derivatives(step)                # (n, m, n)
+            # d det(A) / dq_k = tr(adj(A) dA_k), dA_k = dJ_k J^T + J dJ_k^T.
+            dA = np.einsum("kmn,pn->kmp", dJ, J)
+            ddet = 2 * np.einsum("pm,kmp->k", adjugate(A), dA)
+            manip = np.sqrt(max(np.linalg.det(A), 0.0) + self.singularity_eps**2)
+            grad -= self.singularity_gain * ddet / (2 * manip)
+        return grad

@@ -1,0 +1,79 @@
+"""QP backends through qpsolvers, with per-backend settings profiles from ``solvers/``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import qpsolvers
+import yaml
+
+from ..errors import ConfigError, NoSolutionFound
+
+__all__ = ["CLOSED_FORM", "SolverProfile", "available_solvers", "load_profile", "solve_qp"]
+
+CLOSED_FORM = "closed-form"
+_PROFILES = Path(__file__).resolve().parent.parent / "data" / "solvers"
+
+
+def available_solvers() -> list[str]:
+    """The qpsolvers backends installed here, sorted."""
+    return sorted(qpsolvers.available_solvers)
+
+
+@dataclass(frozen=True)
+class SolverProfile:
+    """Settings of one QP backend.
+
+    Attributes:
+        name: The qpsolvers backend name.
+        kind: ``active-set``, ``interior-point`` or ``first-order``.
+        settings: Keyword arguments passed to the backend.
+        agreement_rtol: Relative agreement with the closed form this profile achieves on an
+            unconstrained problem (what the tests hold the backend to).
+    """
+
+    name: str
+    kind: str = "active-set"
+    settings: dict = field(default_factory=dict)
+    agreement_rtol: float = 1e-8
+
+
+def load_profile(name: str) -> SolverProfile:
+    """The settings profile of backend ``name`` (``solvers/<name>.yaml``, defaults if absent).
+
+    Raises:
+        ConfigError: The backend is not installed.
+    """
+    installed = available_solvers()
+    if name not in installed:
+        raise ConfigError("controller.solver",
+                          f"unknown or uninstalled QP solver {name!r}; use {CLOSED_FORM!r} or one of: "
+                          + ", ".join(installed))
+    path = _PROFILES / f"{name}.yaml"
+    if not path.is_file():
+        return SolverProfile(name)
+    data = yaml.safe_load(path.read_text()) or {}
+    return SolverProfile(name=name, kind=data.get("kind", "active-set"),
+                         settings=dict(data.get("settings") or {}),
+                         agreement_rtol=float(data.get("agreement_rtol", 1e-8)))
+
+
+def solve_qp(profile: SolverProfile, H: np.ndarray, c: np.ndarray,
+             G: np.ndarray | None = None, h: np.ndarray | None = None,
+             lb: np.ndarray | None = None, ub: np.ndarray | None = None) -> np.ndarray:
+    """Minimise ``1/2 x^T H x - c^T x`` s.t. ``G x <= h``, ``lb <= x <= ub``.
+
+    Raises:
+        NoSolutionFound: The backend raised or returned no solution.
+    """
+    if G is not None and G.shape[0] == 0:
+        G = h = None
+    try:
+        x = qpsolvers.solve_qp(H, -c, G, h, lb=lb, ub=ub, solver=profile.name, **profile.settings)
+    except Exception as err:  # backends raise anything from ValueError to their own types
+        raise NoSolutionFound(profile.name, f"{type(err).__name__}: {err}") from err
+    if x is None:
+        raise NoSolutionFound(profile.name, "the backend returned no solution (infeasible or not converged)")
+    return np.asarray(x, dtype=float)

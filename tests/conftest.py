@@ -1,0 +1,51 @@
+"""Shared fixtures: the paper's arms, a scene, and a StepInput builder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fps_qp.geometry import link_obstacle_pairs
+from fps_qp.robot import Robot
+from fps_qp.scene import Obstacle, Scene
+from fps_qp.tasks import StepInput
+
+REPO = Path(__file__).resolve().parent.parent
+EXPERIMENTS = REPO / "experiments"
+
+
+@pytest.fixture(scope="session")
+def arm5() -> Robot:
+    return Robot.planar_chain(5, 0.067, 100.0)
+
+
+@pytest.fixture(scope="session")
+def arm20() -> Robot:
+    return Robot.planar_chain(20, 0.01675, 100.0)
+
+
+@pytest.fixture
+def scene() -> Scene:
+    return Scene(goal=np.array([0.002, 0.14]),
+                 obstacles=(Obstacle([0.24, 0.13], 0.012), Obstacle([0.12, 0.18], 0.012),
+                            Obstacle([0.20, -0.075], 0.012), Obstacle([0.08, -0.055], 0.012),
+                            Obstacle([0.30, 0.05], 0.012)),
+                 obstacle_influence=0.04)
+
+
+def make_step(robot: Robot, q: np.ndarray, scene: Scene, target: np.ndarray | None = None,
+              gain: float = 10.0, dt: float = 0.01) -> StepInput:
+    state = robot.state(q)
+    pairs = link_obstacle_pairs(state, scene)
+    target = state.tip[:2] + np.array([-0.01, 0.02]) if target is None else target
+    error = target - state.tip[:2]
+    return StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[:2], error=error,
+                     xdot=gain * error, xdot_feedforward=np.zeros(2), dt=dt,
+                     influence_distance=scene.obstacle_influence)
+
+
+def random_configurations(robot: Robot, count: int, seed: int = 0, spread: float = 0.8) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(spread * robot.lower, spread * robot.upper) for _ in range(count)]

@@ -1,0 +1,125 @@
+"""The methods: the QP equals the closed form, GGPM descends z, hard limits hold."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fps_qp.limits import JointPositionLimit, JointVelocityLimit, ObstacleDamper
+from fps_qp.methods.gradient_projection import GradientProjection, damped_pseudo_inverse
+from fps_qp.methods.potential import SecondaryPotential, tip_jacobian_derivatives
+from fps_qp.methods.solvers import available_solvers, load_profile
+from fps_qp.methods.wln import WeightedLeastNorm, total_objective
+from fps_qp.tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask
+
+from ..conftest import make_step, random_configurations
+
+
+def paper_tasks(robot):
+    return [EndEffectorTask(1e5), ObstacleTask(2e7),
+            JointLimitTask(50, robot.lower, robot.upper, np.radians(10)), DampingTask(50)]
+
+
+def test_closed_form_is_eq22(arm5, scene) -> None:
+    q = np.radians([10, 60, 40, -30, 50])
+    step = make_step(arm5, q, scene)
+    tasks = paper_tasks(arm5)
+    qdot = WeightedLeastNorm(tasks).step(step)
+    H, _ = total_objective(tasks, step)
+    J = step.task_jacobian
+    np.testing.assert_allclose(qdot, np.linalg.inv(H) @ (J.T @ (1e5 * step.xdot)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+@pytest.mark.parametrize("links", [5, 20])
+def test_unconstrained_qp_equals_closed_form(solver: str, links: int, scene) -> None:
+    from fps_qp.robot import Robot
+    robot = Robot.planar_chain(links, 0.335 / links)
+    profile = load_profile(solver)
+    for q in random_configurations(robot, 4, seed=links):
+        step = make_step(robot, q, scene)
+        tasks = paper_tasks(robot)
+        closed = WeightedLeastNorm(tasks).step(step)
+        qp = WeightedLeastNorm(tasks, profile).step(step)
+        scale = np.linalg.norm(closed)
+        assert np.linalg.norm(qp - closed) <= profile.agreement_rtol * scale, (solver, qp, closed)
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+def test_hard_joint_bounds_hold_for_one_step(solver: str, arm5, scene) -> None:
+    # Joint 2 sits just inside its upper limit; the target pulls it past.
+    q = np.radians([0, 99.5, 0, 0, 0])
+    step = make_step(arm5, q, scene, target=np.array([-0.05, 0.25]), gain=50.0)
+    tasks = [EndEffectorTask(1e5), DampingTask(1e-3)]
+    free = WeightedLeastNorm(tasks).step(step)
+    assert (q + free * step.dt)[1] > arm5.upper[1]  # the scenario really pushes past the limit
+    method = WeightedLeastNorm(tasks, load_profile(solver), position_limit=JointPositionLimit(arm5.lower, arm5.upper),
+                               velocity_limit=JointVelocityLimit(6.0, 5))
+    qdot = method.step(step)
+    q_next = q + qdot * step.dt
+    tol = 1e-6 if load_profile(solver).kind == "first-order" else 1e-9
+    assert np.all(q_next <= arm5.upper + tol) and np.all(q_next >= arm5.lower - tol)
+    assert np.all(np.abs(qdot) <= 6.0 + tol / step.dt)
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+def test_obstacle_damper_keeps_clearance_to_first_order(solver: str, arm5) -> None:
+    from fps_qp.scene import Obstacle, Scene
+    # The stretched arm with an obstacle 15 mm above link 3; the target pulls the tip up hard.
+    scene = Scene(goal=np.zeros(2), obstacles=(Obstacle([0.17, 0.025], 0.01),), obstacle_influence=0.02)
+    step = make_step(arm5, np.zeros(5), scene, target=np.array([0.30, 0.15]), gain=80.0)
+    tasks = [EndEffectorTask(1e5), DampingTask(1.0)]
+    ds = 0.008
+    rows = step.pairs.rows(step.state)
+    before = step.pairs.clearance
+    assert np.all(before > ds)
+    free = WeightedLeastNorm(tasks).step(step)
+    assert np.any(before - rows @ free * step.dt < ds)   # without the damper the gap closes past d_s
+    profile = load_profile(solver)
+    qdot = WeightedLeastNorm(tasks, profile, damper=ObstacleDamper(1.0, ds, 0.03)).step(step)
+    predicted = before - rows @ qdot * step.dt          # first-order clearance after the step
+    tol = 1e-6 if profile.kind == "first-order" else 1e-9
+    assert np.all(predicted >= ds - tol)
+
+
+def test_potential_gradient_matches_finite_differences(arm5, scene) -> None:
+    pot = SecondaryPotential(arm5.lower, arm5.upper, joint_limit_gain=1.0, obstacle_gain=1e-5, singularity_gain=2.0)
+    for q in random_configurations(arm5, 4, seed=21, spread=0.9):
+        step = make_step(arm5, q, scene)
+        g = pot.gradient(step)
+        fd = np.zeros(5)
+        for k in range(5):
+            dq = np.zeros(5)
+            dq[k] = 1e-6
+            fd[k] = (pot.value(make_step(arm5, q + dq, scene)) - pot.value(make_step(arm5, q - dq, scene))) / 2e-6
+        np.testing.assert_allclose(g, fd, rtol=1e-4, atol=1e-6)
+
+
+def test_jacobian_derivatives_match_finite_differences(arm20, scene) -> None:
+    q = random_configurations(arm20, 1, seed=2)[0]
+    d = tip_jacobian_derivatives(make_step(arm20, q, scene))
+    for k in [0, 7, 19]:
+        dq = np.zeros(20)
+        dq[k] = 1e-6
+        fd = (arm20.state(q + dq).tip_jacobian[:2] - arm20.state(q - dq).tip_jacobian[:2]) / 2e-6
+        np.testing.assert_allclose(d[k], fd, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ["ggpm", "clik"])
+def test_gradient_projection_descends_z_without_moving_the_tip(name: str, arm5, scene) -> None:
+    pot = SecondaryPotential(arm5.lower, arm5.upper, 1.0, 1e-5, 1.0)
+    q = np.radians([40, 80, -60, 85, 30])
+    step = make_step(arm5, q, scene, target=arm5.state(q).tip[:2])   # zero primary error
+    method = GradientProjection(name, pot, alpha=1.0, damping=1e-9)
+    qdot = method.step(step)
+    z0 = pot.value(step)
+    z1 = pot.value(make_step(arm5, q + 1e-3 * qdot, scene))
+    assert z1 < z0
+    # Pure self-motion: the tip velocity is (almost) zero.
+    assert np.linalg.norm(step.task_jacobian @ qdot) < 1e-6 * np.linalg.norm(qdot)
+
+
+def test_damped_pseudo_inverse_is_eq9() -> None:
+    J = np.array([[0.0, 0.1, 0.2], [0.3, 0.1, 0.0]])
+    np.testing.assert_allclose(damped_pseudo_inverse(J, 0.05), J.T @ np.linalg.inv(J @ J.T + 0.05**2 * np.eye(2)))
+    np.testing.assert_allclose(damped_pseudo_inverse(J, 0.0), np.linalg.pinv(J), atol=1e-12)
