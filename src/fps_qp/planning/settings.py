@@ -1,0 +1,115 @@
+"""Parameters of the end-effector path planner (Sec. 2).
+
+The planner has its own field parameters: the scene's ``obstacle_influence`` belongs to the
+obstacle-avoidance task of the IK (Sec. 3.3) and is swept in Tables 1-4 while the planned
+path stays fixed. All lengths in metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["ALGORITHMS", "PlannerSettings"]
+
+ALGORITHMS = ("astar", "descent")
+"""Valid values of :attr:`PlannerSettings.algorithm`."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """How the grid, the potential field (Alg. 1) and the path search are set up.
+
+    Attributes:
+        algorithm: ``"astar"``: the complete grid planner (finds a path whenever one exists
+            on the grid, keeping away from obstacles where it can); ``"descent"``: the paper's
+            greedy descent of Alg. 2, which stalls in local minima of the field.
+        resolution: Grid cell size ``h`` [m]. 2 mm puts about 340 x 340 cells over the
+            reach of the paper's 335 mm arm.
+        attractive_gain: ``xi`` of Eq. (1) with ``k = 1`` (conic field) [1/m, so that U is
+            dimensionless]: ``U_att = 0.5 * xi * ||s_goal - s||``.
+        repulsive_gain: ``eta`` of Eq. (3) [m^2]. The default 1e-5 makes the repulsive
+            slope equal the attractive slope ``0.5 * xi`` about 22 mm from the surface (with
+            ``influence = 0.03``), so that descent is pushed off the obstacles from a
+            little more than half the influence distance inward, and ``U_rep`` at the
+            clearance boundary (0.044) is worth ~9 cm of attractive descent. Only the descent
+            uses it; the A* cost uses the shape of the field, not its scale.
+        influence: The planner's own ``d0`` of Eq. (3) [m], measured from the obstacle
+            surface: the repulsive field is zero farther away.
+        clearance: The tip keeps at least this distance [m] from every obstacle surface:
+            cells closer are blocked (see :func:`fps_qp.planning.field.blocked_mask`).
+            1 cm leaves room for the IK's 5 mm waypoint tolerance.
+        potential_weight: ``w`` in the A* step cost ``L * (1 + w * rho)``, with ``L`` the
+            step length [m] and ``rho = (d0/d - 1)^2`` the repulsive field normalised to 1
+            at half the influence distance (and 4 at the default clearance boundary). 0
+            gives the shortest grid path, hugging the clearance boundary; the default 1.0
+            makes moving along the clearance boundary cost 5 times as much as in the open,
+            so the path keeps away from obstacles where a short detour allows it.
+        workspace: ``(xmin, xmax, ymin, ymax)`` [m] of the grid; ``None`` takes the square
+            ``[-R, R]^2`` that bounds the arm's reach ``R`` (``max_reach``, or when that is
+            ``None`` the larger of ``||start||`` and ``||goal||``; the base is at the origin),
+            grown by one cell so that the tip of the stretched arm lies on the grid.
+        max_reach: Outer radius [m] of the arm's reachable annulus around the base; cells
+            beyond it are blocked. ``None``: no outer limit.
+        min_reach: Inner radius [m] of the reachable annulus; cells nearer the base are
+            blocked. 0: no inner limit.
+        smoothing: A* only: pull the grid path taut by line of sight, never closer to an
+            obstacle than the grid path was, then resample it at ``resolution``, so that
+            the path runs straight instead of in the grid's eight directions.
+        waypoint_spacing: ``None`` keeps every grid cell of the path as waypoint, as the
+            paper does; otherwise the path is resampled to this arc length [m], keeping the
+            start and the goal exactly.
+    """
+
+    algorithm: str = "astar"
+    resolution: float = 0.002
+    attractive_gain: float = 1.0
+    repulsive_gain: float = 1e-5
+    influence: float = 0.03
+    clearance: float = 0.01
+    potential_weight: float = 1.0
+    workspace: tuple[float, float, float, float] | None = None
+    max_reach: float | None = None
+    min_reach: float = 0.0
+    smoothing: bool = True
+    waypoint_spacing: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(
+                f"unknown planner algorithm {self.algorithm!r}; valid: {', '.join(ALGORITHMS)}"
+            )
+        _positive("resolution", self.resolution)
+        _positive("influence", self.influence)
+        _non_negative("attractive_gain", self.attractive_gain)
+        _non_negative("repulsive_gain", self.repulsive_gain)
+        _non_negative("clearance", self.clearance)
+        _non_negative("potential_weight", self.potential_weight)
+        _non_negative("min_reach", self.min_reach)
+        if self.max_reach is not None:
+            _positive("max_reach", self.max_reach)
+            if self.max_reach <= self.min_reach:
+                raise ValueError(
+                    f"max_reach ({self.max_reach} m) must exceed min_reach ({self.min_reach} m)"
+                )
+        if self.waypoint_spacing is not None:
+            _positive("waypoint_spacing", self.waypoint_spacing)
+        if self.workspace is not None:
+            if len(self.workspace) != 4 or not all(math.isfinite(v) for v in self.workspace):
+                raise ValueError(f"workspace must be 4 finite numbers, got {self.workspace!r}")
+            xmin, xmax, ymin, ymax = self.workspace
+            if xmax - xmin < self.resolution or ymax - ymin < self.resolution:
+                raise ValueError(
+                    f"workspace {self.workspace!r} must span at least one cell "
+                    f"({self.resolution} m) in x and in y"
+                )
+
+
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _non_negative(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
