@@ -1,0 +1,60 @@
+"""Commanded against measured joint angles (the paper's Fig. 10), as a PNG.
+
+Uses matplotlib's object API with the Agg canvas directly, so importing this module never
+switches the process-wide pyplot backend.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_commanded_vs_measured"]
+
+
+def plot_commanded_vs_measured(
+    t: np.ndarray,
+    commanded: np.ndarray,
+    measured: np.ndarray,
+    joint_names: Sequence[str],
+    path: str | Path,
+    title: str = "",
+) -> Path:
+    """One panel per joint: commanded line, measured samples.
+
+    Args:
+        t: Frame times [s], shape (k,).
+        commanded: Commanded joint angles [rad], shape (k, n).
+        measured: Measured joint angles [rad], shape (k, n), NaN where not read.
+        joint_names: Panel titles, length n.
+        path: Output PNG.
+        title: Figure title.
+
+    Returns:
+        ``path``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = len(joint_names)
+    fig = Figure(figsize=(8.0, 1.8 * max(n, 1) + 0.8), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(max(n, 1), 1, sharex=True, squeeze=False)[:, 0]
+    cmd_deg = np.degrees(commanded)
+    meas_deg = np.degrees(measured)
+    for j, ax in enumerate(axes[:n]):
+        ax.plot(t, cmd_deg[:, j], color="C0", lw=1.5, label="commanded")
+        have = np.isfinite(meas_deg[:, j])
+        if have.any():
+            ax.plot(t[have], meas_deg[have, j], color="C3", lw=0.8, marker=".", ms=3,
+                    label="measured")
+        ax.set_ylabel(f"{joint_names[j]} [deg]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title or "AX-12 rig: commanded vs measured joint angles")
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    return path
