@@ -1,8 +1,9 @@
 # Case study 2 of the paper (Sec. 5.2): the 5-link arm, 5 x 67 mm, joints +/-100 deg,
 # starting stretched along +x, reaching the goal (2, 140) mm around five obstacles.
 # The paper gives no obstacle coordinates; this is fps-qp's documented reconstruction
-# (experiments/README.md): five 12 mm obstacles between the stretched arm and the goal,
-# two across the tip's path, three beside the links' sweep.
+# (experiments/README.md): five 12 mm obstacles between the stretched arm and the goal:
+# one across the straight line from start to goal, two beside the tip's path, two beside
+# the links' sweep below it.
 # Weights are the paper's, converted to SI: a weight on a squared length was tuned
 # per mm^2 (W = 0.1, Wc = 20), so it is 1e6 times larger per m^2.
 robot:
@@ -12,15 +13,21 @@ robot:
 scene:
   goal: [0.002, 0.140]
   obstacles:
-    - {center: [0.24, 0.13], radius: 0.012}
-    - {center: [0.12, 0.18], radius: 0.012}
-    - {center: [0.20, -0.075], radius: 0.012}
-    - {center: [0.08, -0.055], radius: 0.012}
-    - {center: [0.30, 0.05], radius: 0.012}
+    - {center: [0.26, 0.13], radius: 0.012}    # above the tip's path
+    - {center: [0.10, 0.16], radius: 0.012}    # above the path near the goal
+    - {center: [0.20, -0.075], radius: 0.012}  # below the links' sweep
+    - {center: [0.08, -0.055], radius: 0.012}  # below the first links
+    - {center: [0.17, 0.085], radius: 0.012}   # across the straight line start -> goal
   obstacle_influence: 0.02
 controller:
   method: fps
-  solver: closed-form
+  # Eq. (19) as a QP with hard joint bounds. The paper's joint-limit weight (Wl = 50) only
+  # damps a joint's motion near its limit: against W = 0.1 per mm^2 it lets the 5-link arm
+  # fold ~30 deg past +/-100 deg to reach this goal. Hard bounds keep every iteration inside
+  # the limits (a result the rig can play). For the paper's closed form (Eq. 22):
+  #   --set controller.solver=closed-form --set controller.hard_joint_limits=false
+  solver: daqp
+  hard_joint_limits: true
   tolerance: 0.005
   max_iterations: 200000
 weights:
