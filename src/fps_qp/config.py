@@ -387,6 +387,34 @@ def config_to_dict(config: Config) -> dict:
     return data
 
 
+def _docstring_attributes(cls: type) -> dict[str, str]:
+    """``{name: text}`` from the ``Attributes:`` section of a Google-style class docstring."""
+    lines = (cls.__doc__ or "").splitlines()
+    out: dict[str, str] = {}
+    inside, name = False, None
+    for line in lines:
+        stripped = line.strip()
+        if stripped == "Attributes:":
+            inside = True
+            continue
+        if not inside:
+            continue
+        if not stripped:
+            continue
+        indent = len(line) - len(line.lstrip())
+        if ":" in stripped and indent <= 8 and not stripped.startswith(("``", "-")):
+            head, _, rest = stripped.partition(":")
+            if head.isidentifier():
+                name = head
+                out[name] = rest.strip()
+                continue
+        if indent <= 4:
+            break
+        if name:
+            out[name] += " " + stripped
+    return {k: " ".join(v.split()) for k, v in out.items()}
+
+
 def describe_keys() -> list[tuple[str, str, str, str]]:
     """``(dotted key, default, unit, doc)`` for every key, for the docs."""
     rows = []
@@ -403,8 +431,11 @@ def describe_keys() -> list[tuple[str, str, str, str]]:
             if nested is not None and key != "scene.obstacles":
                 walk(nested, key)
                 continue
-            rows.append((key, repr(default) if not isinstance(default, str) else default,
-                         f.metadata.get("unit", ""), f.metadata.get("doc", "")))
+            doc = f.metadata.get("doc") or _docstring_attributes(cls).get(f.name, "")
+            unit = f.metadata.get("unit", "")
+            if not unit and "[" in doc and "]" in doc.split("[", 1)[1]:
+                unit = doc.split("[", 1)[1].split("]", 1)[0]
+            rows.append((key, repr(default) if not isinstance(default, str) else default, unit, doc))
 
     for name, cls in _SECTIONS.items():
         walk(cls, name)
