@@ -101,6 +101,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(message: str) -> str:
+    """The message with newlines and other unprintable characters escaped: one line, always."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``fps-qp`` console script."""
     parser = build_parser()
@@ -108,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except FpsQpError as err:
-        print(f"fps-qp: error: {err}", file=sys.stderr)
+        print(f"fps-qp: error: {_one_line(str(err))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("fps-qp: interrupted", file=sys.stderr)

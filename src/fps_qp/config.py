@@ -24,8 +24,8 @@ import yaml
 
 from .errors import ConfigError
 from .methods.solvers import CLOSED_FORM, available_solvers
-from .planning.settings import PlannerSettings
-from .scheduling.fps import FpsSettings
+from .planning.settings import ALGORITHMS, PlannerSettings
+from .scheduling.fps import DIRECTIONS, FUNCTIONS, FpsSettings
 
 __all__ = [
     "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
@@ -34,6 +34,13 @@ __all__ = [
 ]
 
 METHODS = ("fps", "wln", "ggpm", "clik")
+MAX_LINKS = 100
+"""Upper bound of ``robot.planar_chain.links`` (and of a URDF's joints): building the model
+grows much faster than linearly in the joint count (300 links take ~2 GB)."""
+FPS_TASKS = ("primary", "obstacle", "joint_limit", "damping")
+MAX_LENGTH_M = 1e3
+"""Largest magnitude a length key (unit m) accepts: a bound on nonsense, far above any arm,
+that keeps squares and grids of lengths finite."""
 
 
 class _Loader(yaml.SafeLoader):
@@ -69,7 +76,7 @@ def _f(default: Any, *args: Any, **kw: Any) -> Any:
 
 @dataclass(frozen=True)
 class PlanarChainConfig:
-    links: int = _f(5, "number of links (= revolute joints)", lo=1)
+    links: int = _f(5, "number of links (= revolute joints)", lo=1, hi=MAX_LINKS)
     link_length: float = _f(0.067, "length of every link", "m", lo=0, lo_open=True)
     joint_limit_deg: float = _f(100.0, "symmetric joint limit", "deg", lo=0, hi=180, lo_open=True)
 
@@ -185,10 +192,19 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | list[str] | Non
             names the key and the file.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError("", "is a directory, not a config file", path)
     if not path.is_file():
         raise ConfigError("", "config file not found", path)
     try:
-        data = yaml_load(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError("", f"is not UTF-8 text (byte 0x{err.object[err.start]:02X} at offset {err.start})",
+                          path) from err
+    except OSError as err:
+        raise ConfigError("", f"cannot be read ({err.strerror or err})", path) from err
+    try:
+        data = yaml_load(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -212,6 +228,8 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key:
             raise ConfigError(key or item, f"--set needs dotted.key=value, got {item!r}")
+        if any(not part.strip() for part in key.split(".")):
+            raise ConfigError(key, f"--set needs a dotted key without empty parts, got {key!r}")
         try:
             out[key] = yaml_load(value)
         except yaml.YAMLError as err:
@@ -286,8 +304,76 @@ def _check_keys(data: Any, allowed: Mapping[str, Any] | list[str], prefix: str, 
             hint = difflib.get_close_matches(str(key), names, n=1)
             dotted = f"{prefix}.{key}" if prefix else str(key)
             why = f"unknown key" + (f"; did you mean {hint[0]!r}?" if hint else f"; valid keys: {', '.join(names)}")
+            if isinstance(key, str) and ":" in key:
+                why += " (YAML needs a space after the colon of 'key: value')"
             raise ConfigError(dotted, why, file)
     return dict(data)
+
+
+# Ranges of the sections whose dataclasses live elsewhere (they check themselves in
+# __post_init__ with a ValueError; checking here first names the full dotted key).
+_FOREIGN_META: dict[type, dict[str, dict]] = {
+    PlannerSettings: {
+        "algorithm": _meta("", choices=ALGORITHMS),
+        "resolution": _meta("", "m", lo=0, lo_open=True),
+        "attractive_gain": _meta("", lo=0),
+        "repulsive_gain": _meta("", lo=0),
+        "influence": _meta("", "m", lo=0, lo_open=True),
+        "clearance": _meta("", "m", lo=0),
+        "potential_weight": _meta("", lo=0),
+        "max_reach": _meta("", "m", lo=0, lo_open=True),
+        "min_reach": _meta("", "m", lo=0),
+        "waypoint_spacing": _meta("", "m", lo=0, lo_open=True),
+        "workspace": _meta("", "m"),
+    },
+    FpsSettings: {
+        "max_count": _meta("", lo=1),
+        "min_count": _meta("", lo=0),
+        "function": _meta("", choices=FUNCTIONS),
+        "step": _meta("", lo=0, lo_open=True),
+        "scale_min": _meta("", lo=0, hi=1, lo_open=True),
+        "scale_max": _meta("", lo=1),
+        "when_slow": _meta("", choices=DIRECTIONS),
+    },
+}
+
+
+def _cross_checks(cls: type, obj: Any, prefix: str, file) -> None:
+    """Constraints between keys of one section, reported on the key to change."""
+    if cls is FpsSettings:
+        if obj.max_count <= obj.min_count:
+            raise ConfigError(f"{prefix}.max_count", f"must be > {prefix}.min_count ({obj.min_count}), "
+                              f"got {obj.max_count}", file)
+        if obj.function == "geometric" and not obj.step > 1:
+            raise ConfigError(f"{prefix}.step", f"must be > 1 for the geometric function, got {obj.step:g}", file)
+        for i, name in enumerate(obj.tasks):
+            if name not in FPS_TASKS:
+                hint = difflib.get_close_matches(str(name), FPS_TASKS, n=1)
+                raise ConfigError(f"{prefix}.tasks[{i}]", f"must be one of {', '.join(FPS_TASKS)}, got {name!r}"
+                                  + (f" (did you mean {hint[0]!r}?)" if hint else ""), file)
+    elif cls is PlannerSettings:
+        if obj.max_reach is not None and obj.max_reach <= obj.min_reach:
+            raise ConfigError(f"{prefix}.max_reach", f"must be > {prefix}.min_reach ({obj.min_reach:g} m), "
+                              f"got {obj.max_reach:g}", file)
+        if obj.workspace is not None:
+            xmin, xmax, ymin, ymax = obj.workspace
+            if xmax - xmin < obj.resolution or ymax - ymin < obj.resolution:
+                raise ConfigError(f"{prefix}.workspace", f"(xmin, xmax, ymin, ymax) must span at least one cell "
+                                  f"({obj.resolution:g} m) in x and in y, got {list(obj.workspace)}", file)
+    elif cls is ControllerConfig:
+        if obj.obstacle_dampers and obj.damper_influence <= obj.safety_distance:
+            raise ConfigError(f"{prefix}.damper_influence",
+                              f"must be > {prefix}.safety_distance ({obj.safety_distance:g} m), got "
+                              f"{obj.damper_influence:g}: a pair must get its damper row before it "
+                              "reaches the safety distance", file)
+
+
+def _dotted_key_of(err: Exception, names: list[str], prefix: str) -> str:
+    """The key a dataclass's ValueError is about: the first field named in its message."""
+    message = str(err)
+    found = [(m.start(), name) for name in names
+             if (m := re.search(rf"(?<![\w.]){re.escape(name)}\b|\.{re.escape(name)}\b", message))]
+    return f"{prefix}.{min(found)[1]}" if found else prefix
 
 
 def _build(cls: type, data: Any, prefix: str, file) -> Any:
@@ -296,14 +382,21 @@ def _build(cls: type, data: Any, prefix: str, file) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls)}
     data = _check_keys(data, list(fields), prefix, file)
     hints = typing.get_type_hints(cls)
+    foreign = _FOREIGN_META.get(cls, {})
     values = {}
     for name, value in data.items():
         f = fields[name]
-        values[name] = _coerce(value, hints[name], f.metadata, f"{prefix}.{name}", file)
+        meta = f.metadata or foreign.get(name, {})
+        values[name] = _coerce(value, hints[name], meta, f"{prefix}.{name}", file)
+    merged = {f.name: f.default if f.default is not dataclasses.MISSING else f.default_factory()
+              for f in fields.values() if f.default is not dataclasses.MISSING
+              or f.default_factory is not dataclasses.MISSING}
+    merged.update(values)
+    _cross_checks(cls, types.SimpleNamespace(**merged), prefix, file)
     try:
         return cls(**values)
     except (ValueError, TypeError) as err:
-        raise ConfigError(prefix, str(err), file) from err
+        raise ConfigError(_dotted_key_of(err, list(fields), prefix), str(err), file) from err
 
 
 def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
@@ -323,11 +416,12 @@ def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
         if len(args) > 1 and args[1] is not Ellipsis:
             if len(value) != len(args):
                 raise ConfigError(key, f"must have {len(args)} values, got {len(value)}", file)
-            return tuple(_coerce(v, a, {}, f"{key}[{i}]", file) for i, (v, a) in enumerate(zip(value, args)))
+            return tuple(_coerce(v, a, {"unit": meta.get("unit")}, f"{key}[{i}]", file)
+                         for i, (v, a) in enumerate(zip(value, args)))
         length = meta.get("length")
         if length is not None and len(value) != length:
             raise ConfigError(key, f"must have {length} values, got {len(value)}", file)
-        return tuple(_coerce(v, inner, {}, f"{key}[{i}]", file) for i, v in enumerate(value))
+        return tuple(_coerce(v, inner, {"unit": meta.get("unit")}, f"{key}[{i}]", file) for i, v in enumerate(value))
     if hint is bool:
         if not isinstance(value, bool):
             raise ConfigError(key, f"must be true or false, got {value!r}", file)
@@ -346,6 +440,8 @@ def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(key, f"must be finite, got {value!r}", file)
+        if meta.get("unit") == "m" and abs(value) > MAX_LENGTH_M:
+            raise ConfigError(key, f"must be a length within +/-{MAX_LENGTH_M:g} m, got {value:g}", file)
         _check_range(value, meta, key, file)
         return value
     if hint is str:

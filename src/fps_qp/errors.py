@@ -60,7 +60,8 @@ class NoSolutionFound(FpsQpError):
     def __init__(self, solver: str, detail: str) -> None:
         self.solver = solver
         self.detail = detail
-        super().__init__(f"QP solver {solver!r} found no solution: {detail}")
+        who = "the closed form (Eq. 22)" if solver == "closed-form" else f"QP solver {solver!r}"
+        super().__init__(f"{who} found no solution: {detail}")
 
 
 class PlanningError(FpsQpError):

@@ -13,14 +13,15 @@ import dataclasses
 import json
 import math
 import sys
+import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import Config, config_to_dict
-from .errors import ConfigError, PlanningError, UrdfError
+from .config import MAX_LINKS, Config, config_to_dict
+from .errors import ConfigError, NoSolutionFound, PlanningError, UrdfError
 from .geometry import link_obstacle_pairs
 from .limits import JointPositionLimit, JointVelocityLimit, ObstacleDamper
 from .loop import LoopOutcome, LoopSettings, configuration_faults, run_loop
@@ -38,6 +39,9 @@ __all__ = ["RunResult", "run", "build_robot", "build_scene", "build_method", "in
            "REASON_CODES", "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
+MAX_GRID_CELLS = 5_000_000
+"""Largest planner grid ``run`` accepts (about 0.6 GB and a few seconds of A*); the default
+2 mm grid over the paper's 335 mm arm has ~115,000 cells."""
 REASON_CODES = ("budget", "collision", "self_collision", "non_finite", "solver_failed", "goal_unreachable",
                 "goal_in_obstacle", "start_in_collision", "planner_stalled", "no_path")
 
@@ -168,9 +172,29 @@ def build_robot(config: Config) -> Robot:
             path = Path(config.source).resolve().parent / path
         if not path.is_file() and bundled_urdf(rc.urdf) is not None:
             path = bundled_urdf(rc.urdf)
+        if path.is_file():
+            _precheck_urdf(path, file)
         return Robot.from_urdf(path, rc.end_effector)
     except UrdfError as err:
-        raise ConfigError("robot.urdf" if rc.urdf else "robot.end_effector", str(err), file) from err
+        key = "robot.end_effector" if rc.urdf is None or "no frame named" in str(err) else "robot.urdf"
+        raise ConfigError(key, str(err), file) from err
+
+
+def _precheck_urdf(path: Path, file: str | None) -> None:
+    """Reject what is not a URDF document before the C++ parser sees it (it prints to stderr)."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except ElementTree.ParseError as err:
+        raise ConfigError("robot.urdf", f"{path}: does not load as URDF (not well-formed XML: {err})", file) from err
+    except OSError as err:
+        raise ConfigError("robot.urdf", f"{path}: cannot be read ({err.strerror or err})", file) from err
+    if root.tag != "robot":
+        raise ConfigError("robot.urdf", f"{path}: does not load as URDF (the root element is <{root.tag}>, "
+                          "not <robot>)", file)
+    movable = [j for j in root.iter("joint") if j.get("type") not in ("fixed", None)]
+    if len(movable) > MAX_LINKS:
+        raise ConfigError("robot.urdf", f"{path}: {len(movable)} movable joints; fps-qp takes at most {MAX_LINKS}",
+                          file)
 
 
 def initial_configuration(config: Config, robot: Robot) -> np.ndarray:
@@ -242,9 +266,14 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
     A run that fails (for a reason found from the geometry or in the loop) returns a
     result with ``status == "failed"`` and its reason; it does not raise.
 
+    Numerical trouble inside the method (a singular system, a backend that raises or
+    returns no solution, a non-finite or misshapen velocity) ends the run with
+    ``solver_failed`` or ``non_finite``; it never escapes as a raw exception.
+
     Raises:
         ConfigError: Input that cannot run at all (bad URDF, joint count, initial angle
-            outside its limits, unknown solver): nothing is written.
+            outside its limits, unknown solver, a planner grid over ``MAX_GRID_CELLS``):
+            nothing is written.
     """
     robot = build_robot(config)
     q0 = initial_configuration(config, robot)
@@ -264,20 +293,21 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
                               float(pairs.clearance.min()) if len(pairs) else None, code, reason)
         return _result(config, robot, config.controller.method, solver, outcome, path)
 
-    failure = _geometry_failure(robot, scene, state)
+    planner = config.planner
+    if planner.max_reach is None:
+        planner = dataclasses.replace(planner, max_reach=robot.reach)
+    _check_grid_size(planner, config.source or None)
+    failure = _geometry_failure(robot, scene, state, config.controller.self_collision)
     if failure is not None:
         result = early(*failure)
     else:
-        planner = config.planner
-        if planner.max_reach is None:
-            planner = dataclasses.replace(planner, max_reach=robot.reach)
         try:
             path = plan_path(start_tip, scene.goal, scene.obstacles, planner)
         except PlanningError as err:
             result = early(err.reason_code, str(err))
         else:
             bar = _progress_bar(len(path)) if progress else None
-            outcome = run_loop(robot, scene, path, q0, method, settings, scheduler,
+            outcome = run_loop(robot, scene, path, q0, _GuardedMethod(method, robot.n, solver), settings, scheduler,
                                progress=bar.update if bar else None)
             if bar:
                 bar.close()
@@ -287,7 +317,52 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
     return result
 
 
-def _geometry_failure(robot: Robot, scene: Scene, state) -> tuple[str, str] | None:
+def _check_grid_size(planner, file: str | None) -> None:
+    """Refuse a planner grid too large to build (it would exhaust memory, or run for hours)."""
+    h = planner.resolution
+    if planner.workspace is not None:
+        xmin, xmax, ymin, ymax = planner.workspace
+    else:
+        reach = planner.max_reach
+        xmin, xmax, ymin, ymax = -reach - h, reach + h, -reach - h, reach + h
+    cells = (math.floor((xmax - xmin) / h) + 1.0) * (math.floor((ymax - ymin) / h) + 1.0)
+    if cells > MAX_GRID_CELLS:
+        key = "planner.resolution" if planner.workspace is None else "planner.workspace"
+        raise ConfigError(key, f"the planner grid would have {cells:.3g} cells (resolution {h:g} m over "
+                          f"[{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}] m); at most {MAX_GRID_CELLS:,} are "
+                          "allowed: coarsen planner.resolution or shrink planner.workspace", file)
+
+
+class _GuardedMethod:
+    """The IK method as the loop sees it: numerical failures become :class:`NoSolutionFound`.
+
+    A singular system (``numpy.linalg.LinAlgError``), a floating-point trap or a velocity of
+    the wrong shape then stops the run with ``solver_failed`` and the trajectory so far,
+    instead of escaping as a raw exception.
+    """
+
+    def __init__(self, method, n: int, solver: str) -> None:
+        self.method = method
+        self.n = n
+        self.solver = solver
+
+    def __getattr__(self, name: str):
+        return getattr(self.method, name)
+
+    def step(self, step) -> np.ndarray:
+        try:
+            qdot = self.method.step(step)
+        except NoSolutionFound:
+            raise
+        except (np.linalg.LinAlgError, ArithmeticError) as err:
+            raise NoSolutionFound(self.solver, f"{type(err).__name__}: {err}") from err
+        qdot = np.asarray(qdot, dtype=float)
+        if qdot.shape != (self.n,):
+            raise NoSolutionFound(self.solver, f"the joint velocity has shape {qdot.shape}, expected ({self.n},)")
+        return qdot
+
+
+def _geometry_failure(robot: Robot, scene: Scene, state, check_self: bool = True) -> tuple[str, str] | None:
     """Failures visible before the loop: goal out of reach or in an obstacle, start in collision."""
     goal = scene.goal
     base = state.joint_points[0, :2]
@@ -302,7 +377,7 @@ def _geometry_failure(robot: Robot, scene: Scene, state) -> tuple[str, str] | No
         inside = np.flatnonzero(clear < 0)
         if inside.size:
             return ("goal_in_obstacle", f"the goal {goal.tolist()} m lies inside obstacle {inside[0] + 1}")
-    fault = configuration_faults(robot, state, link_obstacle_pairs(state, scene))
+    fault = configuration_faults(robot, state, link_obstacle_pairs(state, scene), check_self)
     if fault is not None:
         return ("start_in_collision", f"the initial configuration collides: {fault[1]}")
     return None

@@ -1,4 +1,7 @@
 # DAQP: dual active-set, exact on small dense problems.
+# Its default primal_tol (1e-6) lets a box bound slip by up to 1e-6 rad/s, i.e. 1e-8 rad per
+# step at dt = 0.01 s; 1e-12 keeps hard joint bounds to machine precision.
 kind: active-set
-settings: {}
+settings:
+  primal_tol: 1.0e-12
 agreement_rtol: 1.0e-8
