@@ -10,10 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robot import KinematicState
+from .robot import KinematicState, _numba_jit
 from .scene import Scene
 
-__all__ = ["ObstaclePairs", "link_obstacle_pairs", "segment_distances", "self_collision_pairs"]
+__all__ = ["ObstaclePairs", "first_self_collision", "link_obstacle_pairs", "link_obstacle_pairs_reference",
+           "segment_distances", "self_collision_pairs"]
 
 
 @dataclass(frozen=True)
@@ -54,13 +55,93 @@ class ObstaclePairs:
         rows = list(task_rows)
         return -np.einsum("pi,pin->pn", self.normal[:, rows], jac[:, rows, :])
 
+    def rows_of(self, index: np.ndarray, state: KinematicState,
+                task_rows: tuple[int, ...] = (0, 1)) -> np.ndarray:
+        """``self.select(index).rows(state, task_rows)`` without building the selection.
+
+        For the planar rows (0, 1) the two shifted Jacobian rows of Eq. (17) are written
+        out and contracted with the normal directly, shape (len(index), n).
+        """
+        if tuple(task_rows) != (0, 1):
+            mask = np.zeros(len(self), dtype=bool)
+            mask[index] = True
+            return self.select(mask).rows(state, task_rows)
+        n = state.q.size
+        if not index.size:
+            return np.zeros((0, n))
+        jw = state.jacobian_world
+        if COMPILED:
+            out = np.empty((index.size, n))
+            _rows_kernel(np.ascontiguousarray(jw), self.point, self.normal, self.link,
+                         np.ascontiguousarray(index, dtype=np.int64), state.support, out)
+            return out
+        point = self.point[index]
+        normal = self.normal[index]
+        px, py, pz = point[:, 0:1], point[:, 1:2], point[:, 2:3]
+        jx = jw[0] + jw[4] * pz - jw[5] * py
+        jy = jw[1] + jw[5] * px - jw[3] * pz
+        rows = normal[:, 0:1] * jx
+        rows += normal[:, 1:2] * jy
+        rows *= state.support[self.link[index]]
+        return np.negative(rows, out=rows)
+
 
 def link_obstacle_pairs(state: KinematicState, scene: Scene) -> ObstaclePairs:
     """Closest point of every link to every obstacle centre, Eq. (12)-(15).
 
     The projection ``p_i = e_i^T (s_0 - s_i)`` is clamped to ``[0, link length]`` so the
-    closest point lies on the segment (the paper omits the clamp).
+    closest point lies on the segment (the paper omits the clamp). Computed by the compiled
+    kernel when numba is installed (see :data:`COMPILED`), else by numpy per coordinate on
+    (n, k) arrays; both do the arithmetic of :func:`link_obstacle_pairs_reference`,
+    operation for operation, and the tests hold them to it.
     """
+    points = state.joint_points
+    n = points.shape[0] - 1
+    centers, radii = _scene_arrays(scene)
+    k = radii.size
+    if k == 0:
+        empty = np.zeros((0, 3))
+        return ObstaclePairs(np.zeros(0, int), np.zeros(0, int), empty, empty, np.zeros(0))
+    if COMPILED:
+        point = np.empty((n * k, 3))
+        normal = np.empty((n * k, 3))
+        clearance = np.empty(n * k)
+        _pairs_kernel(np.ascontiguousarray(points, dtype=float), centers, radii, point, normal, clearance)
+        link, obstacle = _pair_index(n, k)
+        return ObstaclePairs(link, obstacle, point, normal, clearance)
+    return _pairs_numpy(points, centers, radii)
+
+
+def _pairs_numpy(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> ObstaclePairs:
+    """The numpy body of :func:`link_obstacle_pairs` (k > 0)."""
+    n = points.shape[0] - 1
+    k = radii.size
+    sx, sy, sz = points[:-1, 0:1], points[:-1, 1:2], points[:-1, 2:3]       # (n, 1)
+    dx, dy, dz = points[1:, 0:1] - sx, points[1:, 1:2] - sy, points[1:, 2:3] - sz
+    length2 = np.maximum(dx * dx + dy * dy, 1e-300)
+    cx, cy = centers[:, 0], centers[:, 1]                                   # (k,)
+    t = ((cx - sx) * dx + (cy - sy) * dy) / length2                        # (n, k)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)                                 # Eq. (12), clamped
+    point = np.empty((n, k, 3))
+    px = point[..., 0]
+    py = point[..., 1]
+    np.add(sx, t * dx, out=px)                                              # Eq. (13)
+    np.add(sy, t * dy, out=py)
+    np.add(sz, t * dz, out=point[..., 2])   # the closest point keeps the link's own height
+    ox = px - cx
+    oy = py - cy
+    dist = np.sqrt(ox * ox + oy * oy)                                       # Eq. (14)
+    safe = np.maximum(dist, 1e-300)
+    normal = np.zeros((n, k, 3))
+    np.divide(ox, safe, out=normal[..., 0])                                 # Eq. (15)
+    np.divide(oy, safe, out=normal[..., 1])
+    link, obstacle = _pair_index(n, k)
+    clearance = (dist - radii).reshape(-1)
+    return ObstaclePairs(link, obstacle, point.reshape(-1, 3), normal.reshape(-1, 3), clearance)
+
+
+def link_obstacle_pairs_reference(state: KinematicState, scene: Scene) -> ObstaclePairs:
+    """:func:`link_obstacle_pairs` written on (n, k, 2) arrays: the reference the tests use."""
     n = state.q.size
     k = len(scene.obstacles)
     if k == 0:
@@ -88,6 +169,43 @@ def link_obstacle_pairs(state: KinematicState, scene: Scene) -> ObstaclePairs:
     link, obstacle = np.meshgrid(np.arange(n), np.arange(k), indexing="ij")
     clearance = (dist - scene.radii[None, :]).reshape(-1)
     return ObstaclePairs(link.reshape(-1), obstacle.reshape(-1), point, normal3, clearance)
+
+
+# (obstacles tuple, centres (k, 2), radii (k,)): one tuple, replaced whole, so that a thread
+# never reads the centres of one scene with the radii of another.
+_SCENE_CACHE: tuple = (None, np.zeros((0, 2)), np.zeros(0))
+_PAIR_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+_SELF_CACHE: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _scene_arrays(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The scene's centres and radii, rebuilt only when its obstacle tuple changes.
+
+    The cache holds the tuple itself, so an identity match cannot be a recycled id.
+    """
+    global _SCENE_CACHE
+    obstacles = scene.obstacles
+    cached = _SCENE_CACHE
+    if cached[0] is not obstacles:
+        centers = np.ascontiguousarray(scene.centers[:, :2], dtype=float) if obstacles else np.zeros((0, 2))
+        radii = np.ascontiguousarray(scene.radii, dtype=float)
+        centers.setflags(write=False)
+        radii.setflags(write=False)
+        cached = _SCENE_CACHE = (obstacles, centers, radii)
+    return cached[1], cached[2]
+
+
+def _pair_index(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Link and obstacle index of each pair, link-major (read-only, cached)."""
+    key = (n, k)
+    cached = _PAIR_CACHE.get(key)
+    if cached is None:
+        link, obstacle = np.meshgrid(np.arange(n), np.arange(k), indexing="ij")
+        link, obstacle = link.reshape(-1), obstacle.reshape(-1)
+        link.setflags(write=False)
+        obstacle.setflags(write=False)
+        cached = _PAIR_CACHE[key] = (link, obstacle)
+    return cached
 
 
 def segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
@@ -123,3 +241,157 @@ def self_collision_pairs(n_links: int) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (i, j) of non-adjacent links, ``j >= i + 2``."""
     i, j = np.triu_indices(n_links, k=2)
     return i, j
+
+
+#: Segments closer than this [m] count as touching (what :func:`first_self_collision` reports).
+SELF_CONTACT_DISTANCE = 1e-9
+
+
+def first_self_collision(starts: np.ndarray, ends: np.ndarray,
+                         contact: float = SELF_CONTACT_DISTANCE) -> tuple[int, int] | None:
+    """The first pair (in :func:`self_collision_pairs` order) of non-adjacent links whose
+    segments come within ``contact``, or None.
+
+    Exactly ``segment_distances(...) <= contact`` over all the pairs, but the distances are
+    computed only for the pairs whose bounding boxes, grown by ``contact``, overlap: two
+    segments closer than ``contact`` always pass that test, and most pairs of a chain fail it.
+
+    Args:
+        starts, ends: Link end points [m], shape (n, d).
+    """
+    n = starts.shape[0]
+    if n < 3:
+        return None
+    if COMPILED:
+        i, j = _self_collision_kernel(np.ascontiguousarray(starts, dtype=float),
+                                      np.ascontiguousarray(ends, dtype=float), float(contact))
+        return None if i < 0 else (int(i), int(j))
+    cached = _SELF_CACHE.get(n)
+    if cached is None:
+        i, j = self_collision_pairs(n)
+        mask = np.zeros((n, n), dtype=bool)
+        mask[i, j] = True
+        cached = _SELF_CACHE[n] = (i, j, mask)
+    i, j, mask = cached
+    lo = np.minimum(starts, ends)
+    hi = np.maximum(starts, ends)
+    hi_grown = hi + max(2.0 * contact, 1e-12)   # a margin over the contact distance: only more candidates
+    # overlap[a, b]: the boxes of a and b overlap on every axis (needs a-before-b and b-before-a).
+    overlap = (lo[:, None, :] <= hi_grown[None, :, :]).all(axis=2)
+    overlap &= overlap.T
+    overlap &= mask
+    if not overlap.any():
+        return None
+    ci, cj = np.nonzero(overlap)          # row-major: the same order as triu_indices
+    dist = segment_distances(starts[ci], ends[ci], starts[cj], ends[cj])
+    hit = np.flatnonzero(dist <= contact)
+    if hit.size:
+        return int(ci[hit[0]]), int(cj[hit[0]])
+    return None
+
+
+# -- compiled kernels (numba, optional) ---------------------------------------------------------
+#
+# The same arithmetic as the numpy paths above, one scalar loop each, so that one call costs
+# about a microsecond instead of a numpy call per operation. numba is optional: without it
+# (or with FPS_QP_NUMBA=0 in the environment) the numpy paths run. The tests compare both
+# with the reference functions.
+
+_jit = _numba_jit()
+#: True when the compiled (numba) kernels are in use.
+COMPILED = _jit is not None
+
+if COMPILED:
+    @_jit
+    def _pairs_kernel(points, centers, radii, point, normal, clearance):
+        n = points.shape[0] - 1
+        k = centers.shape[0]
+        for i in range(n):
+            sx, sy, sz = points[i, 0], points[i, 1], points[i, 2]
+            dx, dy, dz = points[i + 1, 0] - sx, points[i + 1, 1] - sy, points[i + 1, 2] - sz
+            length2 = max(dx * dx + dy * dy, 1e-300)
+            for j in range(k):
+                cx, cy = centers[j, 0], centers[j, 1]
+                t = ((cx - sx) * dx + (cy - sy) * dy) / length2
+                t = min(max(t, 0.0), 1.0)
+                p = i * k + j
+                px = sx + t * dx
+                py = sy + t * dy
+                point[p, 0] = px
+                point[p, 1] = py
+                point[p, 2] = sz + t * dz
+                ox = px - cx
+                oy = py - cy
+                dist = np.sqrt(ox * ox + oy * oy)
+                safe = max(dist, 1e-300)
+                normal[p, 0] = ox / safe
+                normal[p, 1] = oy / safe
+                normal[p, 2] = 0.0
+                clearance[p] = dist - radii[j]
+
+    @_jit
+    def _segment_distance(a0, a1, b0, b1):
+        # Scalar segment_distances (Ericson 5.1.9), branch for branch.
+        d = a0.shape[0]
+        a = e = f = c = b = 0.0
+        for m in range(d):
+            d1 = a1[m] - a0[m]
+            d2 = b1[m] - b0[m]
+            r = a0[m] - b0[m]
+            a += d1 * d1
+            e += d2 * d2
+            f += d2 * r
+            c += d1 * r
+            b += d1 * d2
+        denom = a * e - b * b
+        s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-18 else 0.0
+        t = (b * s + f) / e if e > 1e-18 else 0.0
+        if t < 0:
+            s = min(max(-c / a, 0.0), 1.0) if a > 1e-18 else 0.0
+        elif t > 1:
+            s = min(max((b - c) / a, 0.0), 1.0) if a > 1e-18 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        g2 = 0.0
+        for m in range(d):
+            gap = (a0[m] + s * (a1[m] - a0[m])) - (b0[m] + t * (b1[m] - b0[m]))
+            g2 += gap * gap
+        return np.sqrt(g2)
+
+    @_jit
+    def _self_collision_kernel(starts, ends, contact):
+        n, d = starts.shape
+        grow = max(2.0 * contact, 1e-12)
+        lo = np.empty((n, d))
+        hi = np.empty((n, d))
+        for i in range(n):
+            for m in range(d):
+                lo[i, m] = min(starts[i, m], ends[i, m])
+                hi[i, m] = max(starts[i, m], ends[i, m]) + grow
+        for i in range(n):
+            for j in range(i + 2, n):
+                apart = False
+                for m in range(d):
+                    if lo[i, m] > hi[j, m] or lo[j, m] > hi[i, m]:
+                        apart = True
+                        break
+                if apart:
+                    continue
+                if _segment_distance(starts[i], ends[i], starts[j], ends[j]) <= contact:
+                    return i, j
+        return -1, -1
+
+    @_jit
+    def _rows_kernel(jw, point, normal, link, index, support, out):
+        n = jw.shape[1]
+        for r in range(index.shape[0]):
+            p = index[r]
+            px, py, pz = point[p, 0], point[p, 1], point[p, 2]
+            nx, ny = normal[p, 0], normal[p, 1]
+            li = link[p]
+            for col in range(n):
+                if support[li, col]:
+                    jx = jw[0, col] + jw[4, col] * pz - jw[5, col] * py
+                    jy = jw[1, col] + jw[5, col] * px - jw[3, col] * pz
+                    out[r, col] = -(nx * jx + ny * jy)
+                else:
+                    out[r, col] = 0.0

@@ -9,6 +9,7 @@ iteration and wall-time budgets. The loop never raises for these: it stops and s
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -16,7 +17,8 @@ from typing import Callable
 import numpy as np
 
 from .errors import NoSolutionFound
-from .geometry import ObstaclePairs, link_obstacle_pairs, segment_distances, self_collision_pairs
+from .geometry import (SELF_CONTACT_DISTANCE, ObstaclePairs, first_self_collision, link_obstacle_pairs,
+                       segment_distances, self_collision_pairs)
 from .methods.base import Method
 from .robot import KinematicState, Robot
 from .scene import Scene
@@ -76,10 +78,15 @@ class LoopOutcome:
         return self.trajectory_q.shape[0] - 1
 
 
+def _norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a real vector, bit for bit (it is ``sqrt(v . v)``), minus its checks."""
+    return math.sqrt(v.dot(v))
+
+
 def commanded_velocity(error: np.ndarray, settings: LoopSettings) -> np.ndarray:
     """The common rule: ``xdot = K (x_d - x)``, clipped to ``max_tip_speed`` [m/s]."""
     xdot = settings.gain * error
-    speed = float(np.linalg.norm(xdot))
+    speed = _norm(xdot)
     return xdot if speed <= settings.max_tip_speed else xdot * (settings.max_tip_speed / speed)
 
 
@@ -93,13 +100,45 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
                     f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
                     f"by {-pairs.clearance[worst] * 1000:.2f} mm")
     if check_self and robot.n >= 3:
+        points = state.joint_points
+        hit = first_self_collision(points[:-1], points[1:])
+        if hit is not None:
+            return ("self_collision", f"links {hit[0] + 1} and {hit[1] + 1} cross")
+    return None
+
+
+def configuration_faults_reference(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
+                                   check_self: bool = True) -> tuple[str, str] | None:
+    """:func:`configuration_faults` with the distance of every non-adjacent pair (the reference)."""
+    if len(pairs):
+        worst = int(np.argmin(pairs.clearance))
+        if pairs.clearance[worst] < 0:
+            return ("collision",
+                    f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
+                    f"by {-pairs.clearance[worst] * 1000:.2f} mm")
+    if check_self and robot.n >= 3:
         i, j = self_collision_pairs(robot.n)
         starts, ends = state.link_starts, state.link_ends
         dist = segment_distances(starts[i], ends[i], starts[j], ends[j])
-        hit = np.flatnonzero(dist <= 1e-9)
+        hit = np.flatnonzero(dist <= SELF_CONTACT_DISTANCE)
         if hit.size:
             return ("self_collision", f"links {i[hit[0]] + 1} and {j[hit[0]] + 1} cross")
     return None
+
+
+def _feedforward(path: np.ndarray, wp: int, path_speed: float) -> np.ndarray:
+    """The path's own velocity at waypoint ``wp`` (CLIK's ``xdot_d``), read-only.
+
+    The last waypoint is where the path comes to rest: no feed-forward beyond it.
+    """
+    feedforward = np.zeros(path.shape[1])
+    if 0 < wp < len(path) - 1:
+        seg = path[wp] - path[wp - 1]
+        length = float(np.linalg.norm(seg))
+        if length > 0:
+            feedforward = seg * (path_speed / length)
+    feedforward.setflags(write=False)
+    return feedforward
 
 
 def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, method: Method,
@@ -118,13 +157,16 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
         progress: Called as ``progress(iteration, waypoints_reached, total)`` now and then.
     """
     rows = settings.task_rows
+    # A slice when the rows are contiguous (the plane): a view instead of a fancy-index copy.
+    row_index = (slice(rows[0], rows[-1] + 1) if rows and list(rows) == list(range(rows[0], rows[-1] + 1))
+                 else list(rows))
     dt = settings.dt
     tol = settings.tolerance
     q = np.array(q0, dtype=float)
     qs = [q.copy()]
     state = robot.state(q)
     pairs = link_obstacle_pairs(state, scene)
-    tips = [state.tip[list(rows)].copy()]
+    tips = [state.tip[row_index].copy()]
     wps = [0]
     min_clear = float(pairs.clearance.min()) if len(pairs) else None
     per_waypoint: list[int] = []
@@ -137,15 +179,17 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
     start = time.perf_counter()
     next_report = start + 0.5
 
+    feedforward, feedforward_wp = None, -1
+
     def finish() -> LoopOutcome:
         return LoopOutcome(np.array(qs), np.array(tips), np.array(wps, dtype=int), wp,
                            time.perf_counter() - start, min_clear, code, reason,
                            list(scheduler.history) if scheduler else [], per_waypoint)
 
     while True:
-        x = state.tip[list(rows)]
+        x = state.tip[row_index]
         error = path[wp] - x
-        distance = float(np.linalg.norm(error))
+        distance = _norm(error)
         if distance <= tol:
             if scheduler is not None:
                 scheduler.on_waypoint_reached(iteration, wp)
@@ -177,14 +221,9 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
             next_report = now + 0.5
         if scheduler is not None:
             scheduler.on_iteration(iteration, wp)
-        # The last waypoint is where the path comes to rest: no feed-forward beyond it.
-        feedforward = np.zeros_like(error)
-        if 0 < wp < len(path) - 1:
-            seg = path[wp] - path[wp - 1]
-            length = float(np.linalg.norm(seg))
-            if length > 0:
-                feedforward = seg * (settings.path_speed / length)
-        step = StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[list(rows)],
+        if feedforward_wp != wp:
+            feedforward, feedforward_wp = _feedforward(path, wp, settings.path_speed), wp
+        step = StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[row_index],
                          error=error, xdot=commanded_velocity(error, settings),
                          xdot_feedforward=feedforward, dt=dt,
                          influence_distance=scene.obstacle_influence, task_rows=rows)
@@ -193,16 +232,19 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
         except NoSolutionFound as err:
             code, reason = "solver_failed", f"at iteration {iteration + 1}: {err}"
             return finish()
-        if not np.all(np.isfinite(qdot)):
+        if not np.isfinite(qdot).all():
             code, reason = "non_finite", f"the joint velocity is not finite at iteration {iteration + 1}"
             return finish()
         q = q + qdot * dt
+        if not np.all(np.isfinite(q)):
+            code, reason = "non_finite", f"the configuration is not finite at iteration {iteration + 1}"
+            return finish()
         iteration += 1
         on_wp += 1
         state = robot.state(q)
         pairs = link_obstacle_pairs(state, scene)
-        qs.append(q.copy())
-        tips.append(state.tip[list(rows)].copy())
+        qs.append(q)   # a new array every iteration, never written to
+        tips.append(state.tip[row_index].copy())
         wps.append(wp)
         if len(pairs):
             min_clear = min(min_clear, float(pairs.clearance.min()))

@@ -83,6 +83,45 @@ class KinematicState:
         return jac * self.support[links][:, None, :]
 
 
+def _numba_jit():
+    """numba's ``njit`` with fps-qp's options, or None (not installed, or FPS_QP_NUMBA=0).
+
+    numba is optional: every compiled kernel has a numpy path that does the same arithmetic,
+    and the tests compare both with the reference.
+    """
+    import os
+
+    if os.environ.get("FPS_QP_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba.njit(cache=True, error_model="numpy", nogil=True)
+
+
+_jit = _numba_jit()
+#: True when :meth:`Robot.state` uses its compiled kernel.
+COMPILED = _jit is not None
+
+if COMPILED:
+    @_jit
+    def _state_kernel(jw, tip, skew, offset, points, tip_jac):
+        # points[k] = skew @ jw[:3, k] + offset[k]; tip_jac = jw[:3] + omega x tip (Eq. 17).
+        n = jw.shape[1]
+        for k in range(n):
+            vx, vy, vz = jw[0, k], jw[1, k], jw[2, k]
+            for r in range(3):
+                points[k, r] = (skew[r, 0] * vx + skew[r, 1] * vy + skew[r, 2] * vz) + offset[k, r]
+            wx, wy, wz = jw[3, k], jw[4, k], jw[5, k]
+            tip_jac[0, k] = vx + wy * tip[2] - wz * tip[1]
+            tip_jac[1, k] = vy + wz * tip[0] - wx * tip[2]
+            tip_jac[2, k] = vz + wx * tip[1] - wy * tip[0]
+        points[n, 0] = tip[0]
+        points[n, 1] = tip[1]
+        points[n, 2] = tip[2]
+
+
 def shifted_jacobian(jacobian_world: np.ndarray, points: np.ndarray) -> np.ndarray:
     """``J[:3] + J[3:] x p`` for each point: linear Jacobians of world points, shape (p, 3, n).
 
@@ -139,8 +178,45 @@ class Robot:
                     support[jid - 1, model.joints[s].idx_v] = True
         self._support = support
         self._support.setflags(write=False)
+        self._parallel_axis = None
+        self._parallel_axis = self._detect_parallel_axes()
         q0 = np.clip(np.zeros(self.n), self.lower, self.upper)
         self.link_lengths = np.linalg.norm(np.diff(self.state(q0).joint_points, axis=0), axis=1)
+
+    def _detect_parallel_axes(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(skew(axis), axis * along)`` when every joint is revolute about one fixed axis.
+
+        For a revolute joint the linear rows of the WORLD-frame Jacobian are the velocity of
+        the world origin, ``v = p x omega``; so ``p = omega x v + omega (omega . p)``. When all
+        axes are parallel and fixed (every planar chain), ``omega . p`` does not depend on
+        ``q`` and the joint origins follow from the Jacobian in one product, without reading
+        Pinocchio's per-joint placements one by one (the costliest part of :meth:`state`).
+        Checked numerically here on random configurations; None when it does not hold.
+        """
+        if self.n == 0:
+            return None
+        rng = np.random.default_rng(12345)
+        lo = np.where(np.isfinite(self.lower), self.lower, -np.pi)
+        hi = np.where(np.isfinite(self.upper), self.upper, np.pi)
+        axis = along = None
+        for k in range(4):
+            q = np.zeros(self.n) if k == 0 else rng.uniform(lo, hi)
+            ref = self.state_reference(q)
+            omega = ref.jacobian_world[3:]
+            if axis is None:
+                axis = omega[:, 0].copy()
+                if abs(np.linalg.norm(axis) - 1.0) > 1e-12:
+                    return None
+                along = ref.joint_points[:-1] @ axis
+            if not np.allclose(omega, axis[:, None], rtol=0, atol=1e-12):
+                return None
+            pts = ref.joint_points[:-1]
+            if not np.allclose(np.cross(pts, axis), ref.jacobian_world[:3].T, rtol=0, atol=1e-12):
+                return None
+            if not np.allclose(pts @ axis, along, rtol=0, atol=1e-12):
+                return None
+        skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+        return skew, axis[None, :] * along[:, None]
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -177,7 +253,43 @@ class Robot:
 
     # -- kinematics ----------------------------------------------------------------------
     def state(self, q: np.ndarray) -> KinematicState:
-        """Forward kinematics and all joint Jacobians at ``q`` (one Pinocchio pass)."""
+        """Forward kinematics and all joint Jacobians at ``q`` (one Pinocchio pass).
+
+        For a chain of revolute joints about one fixed axis (every planar arm) the joint
+        origins are read off the world Jacobian in one product (see
+        :meth:`_detect_parallel_axes`); otherwise, and as the reference the tests compare
+        against, :meth:`state_reference` reads them from Pinocchio's placements.
+        """
+        fast = self._parallel_axis
+        if fast is None:
+            return self.state_reference(q)
+        model, data = self.model, self.data
+        q = np.array(q, dtype=float)
+        pin.computeJointJacobians(model, data, q)  # also runs forward kinematics
+        pin.updateFramePlacement(model, data, self.frame_id)
+        tip = data.oMf[self.frame_id].translation.copy()
+        jw = np.array(data.J, dtype=float).reshape(6, self.n)
+        n = self.n
+        points = np.empty((n + 1, 3))
+        skew, offset = fast
+        if COMPILED:
+            tip_jac = np.empty((3, n))
+            _state_kernel(jw, tip, skew, offset, points, tip_jac)
+            return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
+                                  jacobian_world=jw, support=self._support)
+        np.add((skew @ jw[:3]).T, offset, out=points[:n])   # p = omega x v + omega (omega . p)
+        points[n] = tip
+        tx, ty, tz = tip
+        wx, wy, wz = jw[3], jw[4], jw[5]
+        tip_jac = np.empty((3, n))   # shifted_jacobian's sums, in its order
+        tip_jac[0] = jw[0] + wy * tz - wz * ty
+        tip_jac[1] = jw[1] + wz * tx - wx * tz
+        tip_jac[2] = jw[2] + wx * ty - wy * tx
+        return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
+                              jacobian_world=jw, support=self._support)
+
+    def state_reference(self, q: np.ndarray) -> KinematicState:
+        """:meth:`state` read entirely from Pinocchio's placements (the reference path)."""
         model, data = self.model, self.data
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(model, data, q)  # also runs forward kinematics

@@ -89,7 +89,7 @@ def test_ill_conditioned_or_overflowing_problems_stop_with_a_reason(overrides, t
 # -- a backend that misbehaves -------------------------------------------------------------
 
 def _qp_config():
-    return config_from_dict(small_config(controller={"solver": "daqp", "hard_joint_limits": True}))
+    return config_from_dict(small_config(controller={"solver": "proxqp", "hard_joint_limits": True}))
 
 
 @pytest.mark.parametrize("behaviour, code, fragment", [

@@ -93,5 +93,6 @@ def combine_bounds(position: Bounds | None, velocity: Bounds | None) -> Bounds |
         return velocity
     if velocity is None:
         return position
-    return Bounds(np.clip(position.lb, velocity.lb, velocity.ub),
-                  np.clip(position.ub, velocity.lb, velocity.ub))
+    # np.minimum(np.maximum(...)) is np.clip without its dispatch overhead (same values, NaN too).
+    return Bounds(np.minimum(np.maximum(position.lb, velocity.lb), velocity.ub),
+                  np.minimum(np.maximum(position.ub, velocity.lb), velocity.ub))

@@ -30,6 +30,34 @@ def tip_jacobian_derivatives(step: StepInput) -> np.ndarray:
     jac = step.state.tip_jacobian                # (3, n)
     omega = step.state.jacobian_world[3:]        # (3, n) angular columns
     n = jac.shape[1]
+    lo, hi = _min_max_index(n)                   # (k, j) -> min(k, j), max(k, j)
+    rows = tuple(step.task_rows)
+    out = np.empty((n, len(rows), n))
+    # The cross product written per component (np.cross's own formulas), only for the task rows.
+    for r, row in enumerate(rows):
+        a, b = _CROSS[row]
+        np.subtract(omega[a][lo] * jac[b][hi], omega[b][lo] * jac[a][hi], out=out[:, r, :])
+    return out                                   # (k, m, j)
+
+
+# Component ``row`` of ``u x v`` is ``u[a] v[b] - u[b] v[a]``.
+_CROSS = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
+_MIN_MAX: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _min_max_index(n: int) -> tuple[np.ndarray, np.ndarray]:
+    cached = _MIN_MAX.get(n)
+    if cached is None:
+        idx = np.arange(n)
+        cached = _MIN_MAX[n] = (np.minimum.outer(idx, idx), np.maximum.outer(idx, idx))
+    return cached
+
+
+def tip_jacobian_derivatives_reference(step: StepInput) -> np.ndarray:
+    """:func:`tip_jacobian_derivatives` with ``np.cross`` on all three rows (the reference)."""
+    jac = step.state.tip_jacobian                # (3, n)
+    omega = step.state.jacobian_world[3:]        # (3, n) angular columns
+    n = jac.shape[1]
     idx = np.arange(n)
     lo = np.minimum.outer(idx, idx)              # (k, j) -> min(k, j)
     hi = np.maximum.outer(idx, idx)

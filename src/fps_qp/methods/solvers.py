@@ -32,12 +32,16 @@ class SolverProfile:
         settings: Keyword arguments passed to the backend.
         agreement_rtol: Relative agreement with the closed form this profile achieves on an
             unconstrained problem (what the tests hold the backend to).
+        warm: Keep one backend workspace alive across steps (:mod:`~fps_qp.methods.warm`)
+            instead of calling ``qpsolvers.solve_qp`` afresh; only for the backends in
+            ``WARM_BACKENDS`` (``warm: true`` in the profile YAML).
     """
 
     name: str
     kind: str = "active-set"
     settings: dict = field(default_factory=dict)
     agreement_rtol: float = 1e-8
+    warm: bool = False
 
 
 def load_profile(name: str) -> SolverProfile:
@@ -55,9 +59,17 @@ def load_profile(name: str) -> SolverProfile:
     if not path.is_file():
         return SolverProfile(name)
     data = yaml.safe_load(path.read_text()) or {}
+    warm = data.get("warm", False)
+    if not isinstance(warm, bool):
+        raise ConfigError("warm", f"must be true or false, got {warm!r}", str(path))
+    if warm:
+        from .warm import WARM_BACKENDS
+        if name not in WARM_BACKENDS:
+            raise ConfigError("warm", f"no warm path for {name!r}; warm backends: "
+                              + ", ".join(sorted(WARM_BACKENDS)), str(path))
     return SolverProfile(name=name, kind=data.get("kind", "active-set"),
                          settings=dict(data.get("settings") or {}),
-                         agreement_rtol=float(data.get("agreement_rtol", 1e-8)))
+                         agreement_rtol=float(data.get("agreement_rtol", 1e-8)), warm=warm)
 
 
 def solve_qp(profile: SolverProfile, H: np.ndarray, c: np.ndarray,

@@ -65,5 +65,16 @@ class Task:
         """This task's contribution to ``H`` and ``c``."""
         raise NotImplementedError
 
+    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
+        """Add this task's ``H`` and ``c`` into the given arrays, in place.
+
+        The same sums as adding :meth:`compute_qp_objective`, without allocating the
+        task's own n x n matrix: the built-in tasks override it with a lean version that
+        the tests hold to :meth:`compute_qp_objective`.
+        """
+        obj = self.compute_qp_objective(step)
+        H += obj.H
+        c += obj.c
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}(weight={self.weight:g})"

@@ -19,3 +19,6 @@ class DampingTask(Task):
     def compute_qp_objective(self, step: StepInput) -> Objective:
         n = step.state.q.size
         return Objective(self.weight * np.eye(n), np.zeros(n))
+
+    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
+        H.flat[::H.shape[0] + 1] += self.weight

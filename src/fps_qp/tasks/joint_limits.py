@@ -48,3 +48,12 @@ class JointLimitTask(Task):
     def compute_qp_objective(self, step: StepInput) -> Objective:
         w = joint_limit_weights(step.state.q, self.lower, self.upper, self.margin, self.weight)
         return Objective(np.diag(w), np.zeros(w.size))
+
+    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
+        q = step.state.q
+        # Every joint at least the margin inside both limits: every weight is exactly 0
+        # (the ramp is 1 and cos(pi) = -1), so there is nothing to add.
+        if min(float((q - self.lower).min()), float((self.upper - q).min())) >= self.margin:
+            return
+        w = joint_limit_weights(q, self.lower, self.upper, self.margin, self.weight)
+        H.flat[::H.shape[0] + 1] += w

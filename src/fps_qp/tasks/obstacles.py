@@ -42,3 +42,15 @@ class ObstacleTask(Task):
         rows = active.rows(step.state, step.task_rows)
         w = self.weight * obstacle_activation(active.clearance, d0)
         return Objective(rows.T @ (w[:, None] * rows), np.zeros(n))
+
+    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
+        d0 = step.influence_distance
+        pairs = step.pairs
+        if d0 <= 0 or not len(pairs):
+            return
+        idx = np.flatnonzero(pairs.clearance < d0)
+        if not idx.size:
+            return
+        rows = pairs.rows_of(idx, step.state, step.task_rows)
+        w = self.weight * obstacle_activation(pairs.clearance[idx], d0)
+        H += rows.T @ (w[:, None] * rows)

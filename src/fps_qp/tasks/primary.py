@@ -17,3 +17,8 @@ class EndEffectorTask(Task):
     def compute_qp_objective(self, step: StepInput) -> Objective:
         J = step.task_jacobian
         return Objective(self.weight * (J.T @ J), self.weight * (J.T @ step.xdot))
+
+    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
+        J = step.task_jacobian
+        H += self.weight * (J.T @ J)
+        c += self.weight * (J.T @ step.xdot)

@@ -4,4 +4,7 @@
 kind: active-set
 settings:
   primal_tol: 1.0e-12
+# warm: call daqp directly, keeping its workspace: the same step as qpsolvers.solve_qp
+# bit for bit, ~10 us less per step.
+warm: true
 agreement_rtol: 1.0e-8
