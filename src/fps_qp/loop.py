@@ -176,6 +176,14 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
     best_at = 0              # ... and the iteration (on this waypoint) it was reached
     iteration = 0
     code = reason = None
+    warm_up = getattr(method, "warm_up", None)
+    if warm_up is not None:
+        # Compile or load the method's kernels before the clock starts, so that a
+        # machine's first run does not time numba's compilation as IK work.
+        error0 = path[0] - state.tip[row_index]
+        warm_up(StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[row_index], error=error0,
+                          xdot=commanded_velocity(error0, settings), xdot_feedforward=np.zeros_like(error0),
+                          dt=dt, influence_distance=scene.obstacle_influence, task_rows=rows))
     start = time.perf_counter()
     next_report = start + 0.5
 

@@ -93,6 +93,10 @@ class WeightedLeastNorm:
     def solver_name(self) -> str:
         return CLOSED_FORM if self.profile is None else self.profile.name
 
+    def warm_up(self, step: StepInput) -> None:
+        """Assemble one objective (no solve, no state change): compiles the fused kernel."""
+        total_objective(self.tasks, step)
+
     def step(self, step: StepInput) -> np.ndarray:
         H, c = total_objective(self.tasks, step)
         if self.profile is None:
