@@ -64,7 +64,11 @@ def _cmd_solvers(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="fps-qp", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="fps-qp",
+        description="Inverse kinematics of redundant arms: weighted multi-task QP (Eq. 19), FPS scheduling, "
+                    "potential-field and A* planning, Dynamixel AX-12 output.",
+        epilog="Exit codes: 0 reached, 1 the run failed (result.json says why), 2 input rejected (nothing written).")
     from . import __version__
     parser.add_argument("--version", action="version", version=f"fps-qp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
