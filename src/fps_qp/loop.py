@@ -90,15 +90,23 @@ def commanded_velocity(error: np.ndarray, settings: LoopSettings) -> np.ndarray:
     return xdot if speed <= settings.max_tip_speed else xdot * (settings.max_tip_speed / speed)
 
 
+def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
+    """``("collision", reason)`` for the deepest link inside an obstacle, else None."""
+    if not len(pairs):
+        return None
+    worst = int(np.argmin(pairs.clearance))
+    if pairs.clearance[worst] >= 0:
+        return None
+    return ("collision", f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
+                         f"by {-pairs.clearance[worst] * 1000:.2f} mm")
+
+
 def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
                          check_self: bool = True) -> tuple[str, str] | None:
     """``(reason_code, reason)`` if the configuration collides, else None."""
-    if len(pairs):
-        worst = int(np.argmin(pairs.clearance))
-        if pairs.clearance[worst] < 0:
-            return ("collision",
-                    f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
-                    f"by {-pairs.clearance[worst] * 1000:.2f} mm")
+    fault = _obstacle_fault(pairs)
+    if fault is not None:
+        return fault
     if check_self and robot.n >= 3:
         points = state.joint_points
         hit = first_self_collision(points[:-1], points[1:])
@@ -110,12 +118,9 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
 def configuration_faults_reference(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
                                    check_self: bool = True) -> tuple[str, str] | None:
     """:func:`configuration_faults` with the distance of every non-adjacent pair (the reference)."""
-    if len(pairs):
-        worst = int(np.argmin(pairs.clearance))
-        if pairs.clearance[worst] < 0:
-            return ("collision",
-                    f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
-                    f"by {-pairs.clearance[worst] * 1000:.2f} mm")
+    fault = _obstacle_fault(pairs)
+    if fault is not None:
+        return fault
     if check_self and robot.n >= 3:
         i, j = self_collision_pairs(robot.n)
         starts, ends = state.link_starts, state.link_ends
