@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import qpsolvers
+import scipy.sparse
 import yaml
 
 from ..errors import ConfigError, NoSolutionFound
@@ -82,6 +83,11 @@ def solve_qp(profile: SolverProfile, H: np.ndarray, c: np.ndarray,
     """
     if G is not None and G.shape[0] == 0:
         G = h = None
+    if profile.name not in qpsolvers.dense_solvers:
+        # A sparse-only backend (osqp): hand it CSC matrices rather than have qpsolvers
+        # convert them, and warn, on every step.
+        H = scipy.sparse.csc_matrix(H)
+        G = None if G is None else scipy.sparse.csc_matrix(G)
     try:
         x = qpsolvers.solve_qp(H, -c, G, h, lb=lb, ub=ub, solver=profile.name, **profile.settings)
     except Exception as err:  # backends raise anything from ValueError to their own types
