@@ -159,9 +159,11 @@ class Robot:
         model = _reduce_to_chain(model, end_effector, locked_q or {})
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
-            if joint.nq != 1 or joint.nv != 1:
+            if joint.nq != 1 or joint.nv != 1 or not joint.shortname().startswith("JointModelR"):
+                # Prismatic joints are refused for now: a link ending at one changes length,
+                # which the link-point Jacobians (support mask per link) do not model yet.
                 raise UrdfError(f"{source or 'model'}: joint {model.names[jid]!r} is "
-                                f"{joint.shortname()}; only 1-DoF revolute or prismatic joints are supported")
+                                f"{joint.shortname()}; fps-qp controls chains of 1-DoF revolute joints")
         self.model = model
         self.data = model.createData()
         self.source = source

@@ -113,3 +113,10 @@ def test_kinematics_do_not_mutate_the_model(arm5: Robot) -> None:
     arm5.state(np.ones(5) * 0.1)
     arm5.state(np.ones(5) * 0.2).point_jacobians(np.zeros((2, 3)), np.array([0, 4]))
     assert arm5.model.nframes == nframes
+
+
+def test_prismatic_joints_are_refused_clearly() -> None:
+    from fps_qp.errors import UrdfError
+    text = planar_chain_urdf(4, 0.1).replace('name="joint3" type="revolute"', 'name="joint3" type="prismatic"')
+    with pytest.raises(UrdfError, match="joint3.*revolute"):
+        Robot.from_urdf_string(text)

@@ -123,3 +123,12 @@ def test_damped_pseudo_inverse_is_eq9() -> None:
     J = np.array([[0.0, 0.1, 0.2], [0.3, 0.1, 0.0]])
     np.testing.assert_allclose(damped_pseudo_inverse(J, 0.05), J.T @ np.linalg.inv(J @ J.T + 0.05**2 * np.eye(2)))
     np.testing.assert_allclose(damped_pseudo_inverse(J, 0.0), np.linalg.pinv(J), atol=1e-12)
+
+
+def test_closed_form_refuses_a_rank_deficient_h(arm5, scene) -> None:
+    # The primary task alone (no damping): H = W J^T J has rank 2 of 5. LU would return a
+    # step of rounding noise; the closed form must say H is singular instead.
+    from fps_qp.errors import NoSolutionFound
+    step = make_step(arm5, np.radians([10, 60, 40, -30, 50]), scene)
+    with pytest.raises(NoSolutionFound, match="singular"):
+        WeightedLeastNorm([EndEffectorTask(1e5)]).step(step)

@@ -40,17 +40,38 @@ def total_objective_reference(tasks: list[Task], step: StepInput) -> Objective:
 
 
 try:  # LAPACK's dgesv without np.linalg.solve's wrapping (the same routine: the same bits)
-    from scipy.linalg.lapack import dgesv as _dgesv
-except ImportError:  # pragma: no cover - scipy comes with qpsolvers
-    _dgesv = None
+    from scipy.linalg.lapack import dgesv as _dgesv, dpotrf as _dpotrf
+except ImportError:  # pragma: no cover - scipy is a dependency
+    _dgesv = _dpotrf = None
+
+#: H counts as singular when its Cholesky factor's smallest pivot, squared, falls below
+#: this fraction of its largest: past it the step is dominated by rounding.
+SINGULAR_RCOND = 1e-13
+
+
+def _positive_definite(H: np.ndarray) -> bool:
+    """Whether ``H`` is numerically positive definite (Cholesky succeeds, pivots not tiny).
+
+    LU solves a rank-deficient H (the primary task alone, ``weights.damping = 0``) without
+    complaint and returns a step of rounding noise; Cholesky's pivots expose it.
+    """
+    if _dpotrf is None:  # pragma: no cover
+        return bool(np.all(np.linalg.eigvalsh(H) > 0))
+    factor, info = _dpotrf(H, lower=1, clean=0, overwrite_a=0)
+    if info != 0:
+        return False
+    pivots = np.abs(np.diag(factor))
+    return bool(pivots.min() ** 2 > SINGULAR_RCOND * pivots.max() ** 2)
 
 
 def solve_closed_form(H: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``H^{-1} c`` (Eq. 22) by LU with partial pivoting.
+    """``H^{-1} c`` (Eq. 22) by LU with partial pivoting, once H is known positive definite.
 
     Raises:
-        NoSolutionFound: ``H`` is singular.
+        NoSolutionFound: ``H`` is singular or not positive definite.
     """
+    if not _positive_definite(H):
+        raise NoSolutionFound(CLOSED_FORM, "H is singular (not positive definite); raise weights.damping")
     if _dgesv is not None and H.dtype == np.float64 and c.dtype == np.float64:
         _, _, x, info = _dgesv(H, c)
         if info == 0:
