@@ -22,9 +22,9 @@ scene:
 controller:
   method: fps
   # Eq. (19) as a QP with hard joint bounds. The paper's joint-limit weight (Wl = 50) only
-  # damps a joint's motion near its limit: against W = 0.1 per mm^2 it lets the 5-link arm
-  # fold ~30 deg past +/-100 deg to reach this goal. Hard bounds keep every iteration inside
-  # the limits (a result the rig can play). For the paper's closed form (Eq. 22):
+  # damps a joint's motion near its limit: in closed form the 5-link arm passes +/-100 deg
+  # by 3-5 deg on the way to this goal (the 20-link arm stays inside). Hard bounds keep
+  # every iteration inside the limits (a result the rig can play). The paper's Eq. (22):
   #   --set controller.solver=closed-form --set controller.hard_joint_limits=false
   solver: daqp
   hard_joint_limits: true

@@ -6,6 +6,12 @@
 - obstacles: ``eta * sum((1/c - 1/d0)^2)`` over the pairs with clearance ``c < d0``;
 - singularity: ``-k_s * sqrt(det(J J^T) + eps^2)``: minus the manipulability, regularised
   so that its gradient stays finite at the stretched start, where ``det(J J^T) = 0``.
+
+With the default gains the singularity term is small: the manipulability of the paper's
+335 mm arm is of order 1e-2 m^2, against joint-limit terms of order 0.1-1 and obstacle
+terms near contact of order 0.1. Singularities are handled mainly by the damped
+pseudo-inverse (Eq. 9). Raise ``gradient.singularity_gain`` (about ``1 / reach^2``) to
+make the term count.
 """
 
 from __future__ import annotations
