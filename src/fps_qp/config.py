@@ -508,7 +508,11 @@ def _docstring_attributes(cls: type) -> dict[str, str]:
             break
         if name:
             out[name] += " " + stripped
-    return {k: " ".join(v.split()) for k, v in out.items()}
+    # Markdown, not reStructuredText: ``x`` -> `x`, :func:`~a.b` -> `a.b`.
+    def markdown(text: str) -> str:
+        text = re.sub(r":\w+:`~?([^`]+)`", r"`\1`", " ".join(text.split()))
+        return text.replace("``", "`")
+    return {k: markdown(v) for k, v in out.items()}
 
 
 def describe_keys() -> list[tuple[str, str, str, str]]:

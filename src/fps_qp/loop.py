@@ -97,8 +97,9 @@ def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
     worst = int(np.argmin(pairs.clearance))
     if pairs.clearance[worst] >= 0:
         return None
-    return ("collision", f"link {pairs.link[worst] + 1} penetrates obstacle {pairs.obstacle[worst] + 1} "
-                         f"by {-pairs.clearance[worst] * 1000:.2f} mm")
+    k = int(pairs.obstacle[worst])
+    return ("collision", f"link {pairs.link[worst] + 1} penetrates obstacle {k + 1} (scene.obstacles[{k}]) "
+                         f"by {-pairs.clearance[worst] * 1e6:.1f} um")
 
 
 def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,

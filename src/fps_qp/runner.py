@@ -107,9 +107,17 @@ class RunResult:
         return _finite(doc)
 
     def write(self, out_dir: str | Path) -> Path:
-        """Write ``result.json``, ``trajectory.csv`` and ``path.csv`` (and ``fps_weights.csv``)."""
+        """Write ``result.json``, ``trajectory.csv`` and ``path.csv`` (and ``fps_weights.csv``).
+
+        What an earlier run left in the directory (its figures, FPS weights, rig log) is
+        removed first, so that nothing in it describes another run.
+        """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        from .plots import RUN_FIGURES
+        from .rig.player import LOG_NAME, PLOT_NAME
+        for name in ("fps_weights.csv", *RUN_FIGURES, LOG_NAME, PLOT_NAME):
+            (out / name).unlink(missing_ok=True)
         (out / "result.json").write_text(json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")
         with open(out / "trajectory.csv", "w", newline="") as fh:
             w = csv.writer(fh)
@@ -134,7 +142,8 @@ class RunResult:
                 f"{self.waypoints_reached}/{self.waypoints} waypoints, {self.wall_time_s:.3f} s, "
                 f"final error {self.final_error_m * 1000:.2f} mm")
         if self.min_clearance_m is not None:
-            head += f", min clearance {self.min_clearance_m * 1000:.2f} mm"
+            clear = self.min_clearance_m * 1000
+            head += f", min clearance {clear:.2f} mm" if abs(clear) >= 0.01 else f", min clearance {clear * 1000:.1f} um"
         return head + (f" ({self.reason_code}: {self.reason})" if self.reason_code else "")
 
 

@@ -126,3 +126,12 @@ def test_urdf_command_writes_a_loadable_chain(tmp_path) -> None:
     arm = Robot.from_urdf(out)
     assert arm.n == 7 and math.isclose(arm.reach, 0.28) and math.isclose(arm.upper[0], math.radians(90))
     assert main(["urdf", "--links", "0", "--link-length", "0.04"]) == 2
+
+
+def test_a_new_run_leaves_nothing_of_an_earlier_one(tmp_path) -> None:
+    out = tmp_path / "same"
+    assert main(["run", CS2, "--out", str(out), "--quiet"]) == 0              # fps: writes fps_weights.csv
+    (out / "tip_error.png").write_bytes(b"stale")
+    assert main(["run", CS2, "--out", str(out), "--quiet", "--set", "controller.method=wln"]) == 0
+    assert not (out / "fps_weights.csv").exists() and not (out / "tip_error.png").exists()
+    assert json.loads((out / "result.json").read_text())["method"] == "wln"

@@ -60,7 +60,7 @@ def add_subcommands(subparsers) -> None:
                     "budget; write runs.csv, summary.md and bar charts. Runs already in the output "
                     "directory are kept (resumable) unless --force.")
     p.add_argument("spec", help="comparison spec (YAML)")
-    p.add_argument("--out", help="output directory (default results/<spec name> beside the spec)")
+    p.add_argument("--out", help="output directory (default runs/compare/<spec name>)")
     p.add_argument("--jobs", type=int, default=None,
                    help="runs at once (default: the spec's jobs, else the number of cores)")
     p.add_argument("--repeats", type=int, default=None, help="repeats per cell (default: the spec's)")

@@ -125,7 +125,7 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
 
     Args:
         spec: The validated spec.
-        out_dir: Output directory; default ``results/<spec name>`` beside the spec.
+        out_dir: Output directory; default ``runs/compare/<spec name>``.
         jobs: Runs at once for the local executor; default the spec's ``jobs``, else the cores.
         cli_overrides: ``--set`` overrides for every cell (may not touch a swept key).
         force: Re-run runs already present.
@@ -139,7 +139,9 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
     Raises:
         ConfigError: The spec's cells do not resolve to valid, runnable configs.
     """
-    out = Path(out_dir) if out_dir is not None else spec.source.parent / "results" / spec.name
+    # Like `fps-qp run`, a default under runs/: the committed results in
+    # experiments/results/ are written only when asked for by --out.
+    out = Path(out_dir) if out_dir is not None else Path("runs") / "compare" / spec.name
     repeats = repeats or spec.repeats
     keep = spec.keep_trajectories if keep_trajectories is None else keep_trajectories
     cells = build_cells(spec, cli_overrides)
