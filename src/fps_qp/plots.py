@@ -142,6 +142,8 @@ def _plot_field(run: _Run, out: Path) -> None:
                 label=f"planned path ({settings.algorithm}, {len(run.path)} waypoints)")
     _start_goal(ax, start, goal)
     ax.set_aspect("equal")
+    ax.use_sticky_edges = False  # pcolormesh pins the limits to the grid edge, where the
+    ax.margins(0.03)             # stretched start lies: leave room to draw its marker whole
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_title(f"Potential field and planned tip path\n{run.label}", fontsize=10)
@@ -216,7 +218,8 @@ def _plot_joints(run: _Run, out: Path) -> None:
     if n > 8:
         from matplotlib import cm
         from matplotlib.colors import Normalize
-        fig.colorbar(cm.ScalarMappable(Normalize(1, n), cmap), ax=ax, label="joint number (base = 1)")
+        bar = fig.colorbar(cm.ScalarMappable(Normalize(1, n), cmap), ax=ax, label="joint number (base = 1)")
+        bar.set_ticks(sorted({1, *range(5, n + 1, 5), n}))  # whole joint numbers only
     ax.set_xlabel("time t [s] (iteration x dt)")
     ax.set_ylabel("joint angle [deg]")
     ax.set_title(f"Joint angles (degrees on the axis; radians inside)\n{run.label}", fontsize=10)

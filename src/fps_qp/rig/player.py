@@ -375,7 +375,8 @@ def play(
         try:
             plot_path = plot_commanded_vs_measured(
                 t_arr, cmd_arr, meas_arr, trajectory.joint_names, run_dir / PLOT_NAME,
-                title=f"{run_dir.name}: commanded vs measured ({reason.value})",
+                title=(f"{run_dir.name}: commanded angles, dry run (nothing measured)" if dry_run is not None
+                       else f"{run_dir.name}: commanded vs measured ({reason.value})"),
             )
         except OSError:
             plot_path = None  # the log is what matters; a full disk must not hide the result
