@@ -30,6 +30,8 @@ COMPILED = _jit is not None
 _KINDS = (EndEffectorTask, ObstacleTask, JointLimitTask, DampingTask)
 
 if COMPILED:
+    from ..geometry import _rows_kernel  # the obstacle rows, compiled once for both callers
+
     @_jit
     def _objective_kernel(J, xdot, w_primary, jw, support, point, normal, link, clearance, w_obstacle, d0,
                           q, lower, upper, margin, w_limit, w_damping, use_obstacle, use_limit, H, c):
@@ -53,22 +55,17 @@ if COMPILED:
                 if clearance[p] < d0:
                     count += 1
             if count:
-                rows = np.zeros((count, n))
+                index = np.empty(count, dtype=np.int64)
                 w = np.empty(count)
                 k = 0
                 for p in range(p_total):
                     if clearance[p] < d0:
-                        px, py, pz = point[p, 0], point[p, 1], point[p, 2]
-                        nx, ny = normal[p, 0], normal[p, 1]
-                        li = link[p]
-                        for col in range(n):
-                            if support[li, col]:
-                                jx = jw[0, col] + jw[4, col] * pz - jw[5, col] * py
-                                jy = jw[1, col] + jw[5, col] * px - jw[3, col] * pz
-                                rows[k, col] = -(nx * jx + ny * jy)
+                        index[k] = p
                         ratio = min(max(clearance[p] / d0, 0.0), 1.0)
                         w[k] = w_obstacle * (0.5 * (1.0 + np.cos(np.pi * ratio)))
                         k += 1
+                rows = np.empty((count, n))
+                _rows_kernel(jw, point, normal, link, index, support, rows)   # Eq. (16)
                 for a in range(n):
                     for b in range(n):
                         acc = 0.0
