@@ -330,10 +330,3 @@ def _reduce_to_chain(model: pin.Model, end_effector: str, locked_q: dict[str, fl
             j = model.getJointId(name)
             q_ref[model.joints[j].idx_q] = value
     return pin.buildReducedModel(model, to_lock, q_ref)
-
-
-def degrees_to_q(values_deg: list[float]) -> np.ndarray:
-    """Degrees to radians, as an array."""
-    return np.radians(np.asarray(values_deg, dtype=float))
-
-
