@@ -81,30 +81,46 @@ class PlanarChainConfig:
     joint_limit_deg: float = _f(100.0, "symmetric joint limit", "deg", lo=0, hi=180, lo_open=True)
 
 
+ROBOT_SOURCES = ("planar_chain", "urdf", "example_robot_data")
+COLLISION_MODELS = ("capsules", "urdf")
+TASK_CHOICES = ("auto", "planar", "position", "pose")
+
+
 @dataclass(frozen=True)
 class RobotConfig:
-    planar_chain: PlanarChainConfig | None = _f(None, "a generated planar chain (exactly one of planar_chain, urdf)")
+    planar_chain: PlanarChainConfig | None = _f(None, "a generated planar chain (exactly one of planar_chain, urdf, example_robot_data)")
     urdf: str | None = _f(None, "URDF file, relative to the config file (or a bundled name such as planar_5link.urdf)")
-    initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default all zeros", "deg")
-    end_effector: str = _f("tip", "end-effector frame name")
+    example_robot_data: str | None = _f(None, "an arm of example-robot-data by name: panda, ur5, kinova... (list in experiments/README.md)")
+    initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default all zeros (clipped into the limits)", "deg")
+    end_effector: str | None = _f(None, "end-effector frame name; default tip (planar_chain, urdf) or the arm's tool frame (example_robot_data)")
+    locked_joints: dict[str, float] | None = _f(None, "values of the joints off the chain to the end-effector, in their URDF units (rad or m); default Pinocchio's neutral")
+    link_radii: tuple[float, ...] | None = _f(None, "capsule radius of each link, or one value for all; default 0 (the segment, the paper's model)", "m")
+    collision: str = _f("capsules", "link-obstacle distances: capsules around the links, or urdf (the URDF's collision geometry, exact, through coal)",
+                        choices=COLLISION_MODELS)
 
 
 @dataclass(frozen=True)
 class ObstacleConfig:
-    center: tuple[float, ...] = _f((0.0, 0.0), "centre", "m", length=2)
+    center: tuple[float, ...] = _f((0.0, 0.0), "centre: (x, y) of a cylinder's axis, (x, y, z) of a sphere", "m")
     radius: float = _f(0.012, "radius", "m", lo=0, lo_open=True)
+    shape: str = _f("cylinder", "cylinder (vertical, infinite height: the paper's) or sphere", choices=("cylinder", "sphere"))
 
 
 @dataclass(frozen=True)
 class SceneConfig:
-    goal: tuple[float, ...] = _f((0.002, 0.140), "end-effector goal", "m", length=2)
-    obstacles: tuple[ObstacleConfig, ...] = _f((), "circular obstacles (vertical cylinders)")
+    goal: tuple[float, ...] = _f((0.002, 0.140), "end-effector goal: (x, y) for a planar task, (x, y, z) in 3-D", "m")
+    goal_orientation: tuple[float, ...] | None = _f(None, "pose task: goal orientation as a quaternion (x, y, z, w); default the start orientation", length=4)
+    obstacles: tuple[ObstacleConfig, ...] = _f((), "obstacles: vertical cylinders and spheres")
     obstacle_influence: float = _f(0.02, "d0 of the obstacle task, from the obstacle surface", "m", lo=0)
 
 
 @dataclass(frozen=True)
 class ControllerConfig:
     method: str = _f("fps", "IK method", choices=METHODS)
+    task: str = _f("auto", "what the end-effector task controls: planar (x, y), position (x, y, z), pose (position and orientation); auto: planar for a planar arm, else position",
+                   choices=TASK_CHOICES)
+    orientation_tolerance_deg: float = _f(2.0, "pose task: a waypoint is reached within this rotation angle (and the position tolerance)", "deg", lo=0, lo_open=True)
+    max_tip_angular_speed: float = _f(1.0, "pose task: clip of the commanded angular velocity", "rad/s", lo=0, lo_open=True)
     solver: str = _f(CLOSED_FORM, "closed-form (Eq. 22) or a qpsolvers backend name (Eq. 19 as a QP)")
     tolerance: float = _f(0.005, "a waypoint is reached within this distance", "m", lo=0, lo_open=True)
     max_iterations: int = _f(200_000, "iteration budget of the whole run", lo=1)
@@ -129,6 +145,7 @@ class WeightsConfig:
     obstacle: float = _f(2.0e7, "Wc of the obstacle task (paper: 20 per mm^2)", "1/m^2", lo=0)
     joint_limit: float = _f(50.0, "W_W, peak of the joint-limit weight Eq. (10)", "1/rad^2", lo=0)
     damping: float = _f(50.0, "Ws, singularity damping Eq. (8)", "1/rad^2", lo=0)
+    task_axes: tuple[float, ...] | None = _f(None, "per-axis factors of W, one per task row (x, y[, z][, rx, ry, rz]); default all 1")
     joint_limit_margin_deg: float = _f(10.0, "rho of Eq. (10): width of the ramp inside each limit", "deg",
                                        lo=0, lo_open=True)
 
@@ -250,9 +267,10 @@ def _apply_overrides(data: dict, overrides: Mapping[str, Any], file: str | Path 
             node = child
         node[parts[-1]] = value
         # Naming one robot source replaces the other, so `--set robot.urdf=...` just works.
-        if parts[:1] == ["robot"] and len(parts) >= 2 and parts[1] in ("urdf", "planar_chain"):
-            other = "planar_chain" if parts[1] == "urdf" else "urdf"
-            data["robot"].pop(other, None)
+        if parts[:1] == ["robot"] and len(parts) >= 2 and parts[1] in ROBOT_SOURCES:
+            for other in ROBOT_SOURCES:
+                if other != parts[1]:
+                    data["robot"].pop(other, None)
 
 
 def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None) -> Config:
@@ -265,8 +283,11 @@ def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None) ->
     built = {name: _build(cls, sections.get(name), name, file) for name, cls in _SECTIONS.items()}
     robot: RobotConfig = built["robot"]
     has_chain = robot.planar_chain is not None or "planar_chain" in (sections.get("robot") or {})
-    if (robot.urdf is None) == (not has_chain):
-        raise ConfigError("robot", "give exactly one of robot.planar_chain and robot.urdf", file)
+    given = [has_chain, robot.urdf is not None, robot.example_robot_data is not None]
+    if sum(given) != 1:
+        raise ConfigError("robot", "give exactly one of robot.planar_chain, robot.urdf and robot.example_robot_data"
+                          + (f" (got {', '.join(n for n, g in zip(ROBOT_SOURCES, given) if g)})" if any(given) else ""),
+                          file)
     if has_chain and robot.planar_chain is None:
         built["robot"] = dataclasses.replace(robot, planar_chain=PlanarChainConfig())
     if robot.urdf is not None and file is not None:
@@ -290,6 +311,20 @@ def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None) ->
     for i, obstacle in enumerate(built["scene"].obstacles):
         if not all(math.isfinite(v) for v in obstacle.center):
             raise ConfigError(f"scene.obstacles[{i}].center", "must be finite", file)
+        want = 3 if obstacle.shape == "sphere" else 2
+        if len(obstacle.center) != want:
+            what = "a sphere needs (x, y, z)" if want == 3 else "a vertical cylinder needs (x, y) of its axis"
+            raise ConfigError(f"scene.obstacles[{i}].center", f"must have {want} values ({what}), got "
+                              f"{len(obstacle.center)}", file)
+    if len(built["scene"].goal) not in (2, 3):
+        raise ConfigError("scene.goal", f"must have 2 values (x, y) or 3 (x, y, z), got {len(built['scene'].goal)}", file)
+    radii = robot.link_radii
+    if radii is not None and any(not (r >= 0) for r in radii):
+        raise ConfigError("robot.link_radii", f"must be >= 0, got {list(radii)}", file)
+    quat = built["scene"].goal_orientation
+    if quat is not None and not math.isclose(math.sqrt(sum(v * v for v in quat)), 1.0, abs_tol=1e-3):
+        raise ConfigError("scene.goal_orientation", "must be a unit quaternion (x, y, z, w), got norm "
+                          f"{math.sqrt(sum(v * v for v in quat)):.4g}", file)
     return Config(**built, source=str(file) if file else "")
 
 
@@ -356,10 +391,13 @@ def _cross_checks(cls: type, obj: Any, prefix: str, file) -> None:
             raise ConfigError(f"{prefix}.max_reach", f"must be > {prefix}.min_reach ({obj.min_reach:g} m), "
                               f"got {obj.max_reach:g}", file)
         if obj.workspace is not None:
-            xmin, xmax, ymin, ymax = obj.workspace
-            if xmax - xmin < obj.resolution or ymax - ymin < obj.resolution:
-                raise ConfigError(f"{prefix}.workspace", f"(xmin, xmax, ymin, ymax) must span at least one cell "
-                                  f"({obj.resolution:g} m) in x and in y, got {list(obj.workspace)}", file)
+            if len(obj.workspace) not in (4, 6):
+                raise ConfigError(f"{prefix}.workspace", "must have 4 values (xmin, xmax, ymin, ymax), or 6 in 3-D "
+                                  f"(zmin, zmax after them), got {len(obj.workspace)}", file)
+            spans = [obj.workspace[i + 1] - obj.workspace[i] for i in range(0, len(obj.workspace), 2)]
+            if min(spans) < obj.resolution:
+                raise ConfigError(f"{prefix}.workspace", f"(xmin, xmax, ymin, ymax[, zmin, zmax]) must span at least "
+                                  f"one cell ({obj.resolution:g} m) along every axis, got {list(obj.workspace)}", file)
     elif cls is ControllerConfig:
         if obj.obstacle_dampers and obj.damper_influence <= obj.safety_distance:
             raise ConfigError(f"{prefix}.damper_influence",
@@ -409,6 +447,15 @@ def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
         return _coerce(value, inner, meta, key, file)
     if dataclasses.is_dataclass(hint):
         return _build(hint, value, key, file)
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(key, f"must be a mapping of name: value, got {type(value).__name__} {value!r}", file)
+        out = {}
+        for name, v in value.items():
+            if not isinstance(name, str):
+                raise ConfigError(key, f"keys must be joint names, got {name!r}", file)
+            out[name] = _coerce(v, args[1], {}, f"{key}.{name}", file)
+        return out
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(key, f"must be a list, got {type(value).__name__} {value!r}", file)
@@ -478,8 +525,9 @@ def config_to_dict(config: Config) -> dict:
     data.pop("source", None)
     if data["robot"]["planar_chain"] is None:
         data["robot"].pop("planar_chain")
-    if data["robot"]["urdf"] is None:
-        data["robot"].pop("urdf")
+    for key in ("urdf", "example_robot_data"):
+        if data["robot"][key] is None:
+            data["robot"].pop(key)
     return data
 
 

@@ -1,7 +1,10 @@
 """Link-obstacle closest points (Eq. 12-15, clamped to the segment) and self-collision.
 
-Obstacles are the paper's vertical cylinders: distances are measured in the x-y plane.
-Everything is vectorised over (link, obstacle) pairs: no Python loop per pair.
+A link is the segment between consecutive joint origins, or a capsule around it when the
+robot has link radii. Obstacles are the paper's vertical cylinders, whose distances are
+measured in the x-y plane, or spheres, measured in 3-D: one formula covers both, with the
+z terms weighted by 1 for a sphere and 0 for a cylinder. Everything is vectorised over
+(link, obstacle) pairs: no Python loop per pair.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import numpy as np
 from .robot import KinematicState, _numba_jit
 from .scene import Scene
 
-__all__ = ["ObstaclePairs", "first_self_collision", "link_obstacle_pairs", "link_obstacle_pairs_reference",
+__all__ = ["ObstaclePairs", "first_self_collision", "link_obstacle_pairs", "link_obstacle_pairs_3d", "link_obstacle_pairs_reference",
            "segment_distances", "self_collision_pairs"]
 
 
@@ -86,15 +89,25 @@ class ObstaclePairs:
         return np.negative(rows, out=rows)
 
 
-def link_obstacle_pairs(state: KinematicState, scene: Scene) -> ObstaclePairs:
+def link_obstacle_pairs(state: KinematicState, scene: Scene,
+                        link_radii: np.ndarray | None = None) -> ObstaclePairs:
     """Closest point of every link to every obstacle centre, Eq. (12)-(15).
 
     The projection ``p_i = e_i^T (s_0 - s_i)`` is clamped to ``[0, link length]`` so the
-    closest point lies on the segment (the paper omits the clamp). Computed by the compiled
-    kernel when numba is installed (see :data:`COMPILED`), else by numpy per coordinate on
-    (n, k) arrays; both do the arithmetic of :func:`link_obstacle_pairs_reference`,
-    operation for operation, and the tests hold them to it.
+    closest point lies on the segment (the paper omits the clamp). For the paper's scenes
+    (cylinders, links without radius) this is computed by the compiled kernel when numba is
+    installed (see :data:`COMPILED`), else by numpy per coordinate on (n, k) arrays; both do
+    the arithmetic of :func:`link_obstacle_pairs_reference`, operation for operation, and
+    the tests hold them to it. Scenes with spheres, or links with radii, go through
+    :func:`link_obstacle_pairs_3d`.
+
+    Args:
+        state: Kinematics of the configuration.
+        scene: The obstacles.
+        link_radii: Capsule radius of each link [m], shape (n,); None or zeros for segments.
     """
+    if link_radii is not None and link_radii.any() or not scene.planar:
+        return link_obstacle_pairs_3d(state, scene, link_radii)
     points = state.joint_points
     n = points.shape[0] - 1
     centers, radii = _scene_arrays(scene)
@@ -138,6 +151,47 @@ def _pairs_numpy(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> 
     link, obstacle = _pair_index(n, k)
     clearance = (dist - radii).reshape(-1)
     return ObstaclePairs(link, obstacle, point.reshape(-1, 3), normal.reshape(-1, 3), clearance)
+
+
+def link_obstacle_pairs_3d(state: KinematicState, scene: Scene,
+                           link_radii: np.ndarray | None = None) -> ObstaclePairs:
+    """Closest points between link capsules and spheres or vertical cylinders.
+
+    For link ``i`` from ``s_i`` along ``d_i`` and an obstacle with centre ``c``, the closest
+    point on the segment is ``s_i + t d_i`` with ``t = clamp(w.(c - s_i) / w.(d_i, d_i))``,
+    where ``w`` weights the x, y and z terms by (1, 1, 1) for a sphere and (1, 1, 0) for a
+    vertical cylinder (its axis is the set of points with the same x and y). The normal is
+    the weighted offset from the obstacle to that point, normalised; the clearance is its
+    length minus the obstacle's and the link's radius. The normal is the gradient of the
+    distance with respect to the closest point, so ``-n^T J(point)`` (Eq. 16) is the rate
+    at which the clearance shrinks, for capsules as for segments.
+    """
+    points = state.joint_points
+    n = points.shape[0] - 1
+    k = len(scene.obstacles)
+    if k == 0:
+        empty = np.zeros((0, 3))
+        return ObstaclePairs(np.zeros(0, int), np.zeros(0, int), empty, empty, np.zeros(0))
+    centers = np.zeros((k, 3))
+    for j, o in enumerate(scene.obstacles):
+        centers[j, :o.center.size] = o.center
+    wz = scene.spheres.astype(float)                                        # (k,)
+    start = points[:-1, None, :]                                            # (n, 1, 3)
+    seg = points[1:, None, :] - start                                       # (n, 1, 3)
+    weight = np.ones((1, k, 3))
+    weight[0, :, 2] = wz
+    rel = centers[None, :, :] - start                                       # (n, k, 3)
+    length2 = np.maximum((seg * seg * weight).sum(axis=2), 1e-300)          # (n, k)
+    t = np.clip((rel * seg * weight).sum(axis=2) / length2, 0.0, 1.0)       # Eq. (12), clamped
+    point = start + t[..., None] * seg                                      # Eq. (13)
+    offset = (point - centers[None, :, :]) * weight
+    dist = np.sqrt((offset * offset).sum(axis=2))                           # Eq. (14)
+    normal = offset / np.maximum(dist, 1e-300)[..., None]                   # Eq. (15)
+    radii = scene.radii[None, :]
+    if link_radii is not None:
+        radii = radii + np.asarray(link_radii, dtype=float)[:, None]
+    link, obstacle = _pair_index(n, k)
+    return ObstaclePairs(link, obstacle, point.reshape(-1, 3), normal.reshape(-1, 3), (dist - radii).reshape(-1))
 
 
 def link_obstacle_pairs_reference(state: KinematicState, scene: Scene) -> ObstaclePairs:

@@ -23,6 +23,7 @@ from .methods.base import Method
 from .robot import KinematicState, Robot
 from .scene import Scene
 from .scheduling import FpsScheduler, WeightChange
+from .task_space import TaskSpace
 from .tasks.base import StepInput
 
 __all__ = ["LoopSettings", "LoopOutcome", "run_loop", "configuration_faults", "commanded_velocity"]
@@ -43,7 +44,7 @@ class LoopSettings:
         stall_iterations: Fail (reason ``budget``) when the distance to the current waypoint
             has not shrunk by 1 um for this many iterations; 0 disables the check.
         self_collision: Check non-adjacent links for crossing.
-        task_rows: Rows of the tip position the task controls ((0, 1): the plane).
+        task: What the end-effector task controls (the plane, the 3-D position, the pose).
     """
 
     dt: float = 0.01
@@ -55,7 +56,12 @@ class LoopSettings:
     max_wall_time_s: float = 600.0
     stall_iterations: int = 5000
     self_collision: bool = True
-    task_rows: tuple[int, ...] = (0, 1)
+    task: TaskSpace = TaskSpace()
+
+    @property
+    def task_rows(self) -> tuple[int, ...]:
+        """Rows of the tip position the task controls ((0, 1): the plane)."""
+        return self.task.rows
 
 
 @dataclass
@@ -78,16 +84,9 @@ class LoopOutcome:
         return self.trajectory_q.shape[0] - 1
 
 
-def _norm(v: np.ndarray) -> float:
-    """``np.linalg.norm`` of a real vector, bit for bit (it is ``sqrt(v . v)``), minus its checks."""
-    return math.sqrt(v.dot(v))
-
-
 def commanded_velocity(error: np.ndarray, settings: LoopSettings) -> np.ndarray:
     """The common rule: ``xdot = K (x_d - x)``, clipped to ``max_tip_speed`` [m/s]."""
-    xdot = settings.gain * error
-    speed = _norm(xdot)
-    return xdot if speed <= settings.max_tip_speed else xdot * (settings.max_tip_speed / speed)
+    return settings.task.commanded(error, settings.gain, settings.max_tip_speed)
 
 
 def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
@@ -110,7 +109,13 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
         return fault
     if check_self and robot.n >= 3:
         points = state.joint_points
-        hit = first_self_collision(points[:-1], points[1:])
+        solid = robot.solid_links
+        if solid.size == robot.n:
+            hit = first_self_collision(points[:-1], points[1:])
+        else:
+            # Zero-length links merged away: links meeting at one joint are adjacent.
+            hit = first_self_collision(points[solid], points[solid + 1])
+            hit = None if hit is None else (int(solid[hit[0]]), int(solid[hit[1]]))
         if hit is not None:
             return ("self_collision", f"links {hit[0] + 1} and {hit[1] + 1} cross")
     return None
@@ -132,47 +137,38 @@ def configuration_faults_reference(robot: Robot, state: KinematicState, pairs: O
     return None
 
 
-def _feedforward(path: np.ndarray, wp: int, path_speed: float) -> np.ndarray:
-    """The path's own velocity at waypoint ``wp`` (CLIK's ``xdot_d``), read-only.
-
-    The last waypoint is where the path comes to rest: no feed-forward beyond it.
-    """
-    feedforward = np.zeros(path.shape[1])
-    if 0 < wp < len(path) - 1:
-        seg = path[wp] - path[wp - 1]
-        length = float(np.linalg.norm(seg))
-        if length > 0:
-            feedforward = seg * (path_speed / length)
-    feedforward.setflags(write=False)
-    return feedforward
-
-
 def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, method: Method,
              settings: LoopSettings, scheduler: FpsScheduler | None = None,
-             progress: Callable[[int, int, int], None] | None = None) -> LoopOutcome:
+             progress: Callable[[int, int, int], None] | None = None,
+             obstacle_pairs: Callable[[KinematicState], ObstaclePairs] | None = None) -> LoopOutcome:
     """Track every waypoint of ``path`` from ``q0``.
 
     Args:
         robot: The arm.
         scene: Goal, obstacles and ``d0``.
-        path: Waypoints [m], shape (r, m); the last one is the goal.
+        path: Waypoints [m], shape (r, settings.task.width); the last one is the goal.
         q0: Start configuration [rad].
         method: Computes ``qdot`` each iteration.
         settings: Step rule and budgets.
         scheduler: FPS, or None for constant weights.
         progress: Called as ``progress(iteration, waypoints_reached, total)`` now and then.
+        obstacle_pairs: The link-obstacle pairs of a state; None: the capsules (or segments)
+            of :func:`~fps_qp.geometry.link_obstacle_pairs` with the robot's link radii.
     """
-    rows = settings.task_rows
-    # A slice when the rows are contiguous (the plane): a view instead of a fancy-index copy.
-    row_index = (slice(rows[0], rows[-1] + 1) if rows and list(rows) == list(range(rows[0], rows[-1] + 1))
-                 else list(rows))
+    task = settings.task
+    rows = task.rows
+    if obstacle_pairs is None:
+        radii = robot.link_radii if robot.link_radii.any() else None
+
+        def obstacle_pairs(state: KinematicState) -> ObstaclePairs:
+            return link_obstacle_pairs(state, scene, radii)
     dt = settings.dt
     tol = settings.tolerance
     q = np.array(q0, dtype=float)
     qs = [q.copy()]
     state = robot.state(q)
-    pairs = link_obstacle_pairs(state, scene)
-    tips = [state.tip[row_index].copy()]
+    pairs = obstacle_pairs(state)
+    tips = [task.measure(state)]
     wps = [0]
     min_clear = float(pairs.clearance.min()) if len(pairs) else None
     per_waypoint: list[int] = []
@@ -186,8 +182,8 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
     if warm_up is not None:
         # Compile or load the method's kernels before the clock starts, so that a
         # machine's first run does not time numba's compilation as IK work.
-        error0 = path[0] - state.tip[row_index]
-        warm_up(StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[row_index], error=error0,
+        error0 = task.error(state, path[0])
+        warm_up(StepInput(state=state, pairs=pairs, task_jacobian=task.jacobian(state), error=error0,
                           xdot=commanded_velocity(error0, settings), xdot_feedforward=np.zeros_like(error0),
                           dt=dt, influence_distance=scene.obstacle_influence, task_rows=rows))
     start = time.perf_counter()
@@ -201,9 +197,8 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
                            list(scheduler.history) if scheduler else [], per_waypoint)
 
     while True:
-        x = state.tip[row_index]
-        error = path[wp] - x
-        distance = _norm(error)
+        error = task.error(state, path[wp])
+        distance = task.distance(error, tol)
         if distance <= tol:
             if scheduler is not None:
                 scheduler.on_waypoint_reached(iteration, wp)
@@ -236,8 +231,8 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
         if scheduler is not None:
             scheduler.on_iteration(iteration, wp)
         if feedforward_wp != wp:
-            feedforward, feedforward_wp = _feedforward(path, wp, settings.path_speed), wp
-        step = StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[row_index],
+            feedforward, feedforward_wp = task.feedforward(path, wp, settings.path_speed), wp
+        step = StepInput(state=state, pairs=pairs, task_jacobian=task.jacobian(state),
                          error=error, xdot=commanded_velocity(error, settings),
                          xdot_feedforward=feedforward, dt=dt,
                          influence_distance=scene.obstacle_influence, task_rows=rows)
@@ -249,16 +244,16 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
         if not np.isfinite(qdot).all():
             code, reason = "non_finite", f"the joint velocity is not finite at iteration {iteration + 1}"
             return finish()
-        q = q + qdot * dt
+        q = robot.integrate(q, qdot, dt)
         if not np.all(np.isfinite(q)):
             code, reason = "non_finite", f"the configuration is not finite at iteration {iteration + 1}"
             return finish()
         iteration += 1
         on_wp += 1
         state = robot.state(q)
-        pairs = link_obstacle_pairs(state, scene)
+        pairs = obstacle_pairs(state)
         qs.append(q)   # a new array every iteration, never written to
-        tips.append(state.tip[row_index].copy())
+        tips.append(task.measure(state))
         wps.append(wp)
         if len(pairs):
             min_clear = min(min_clear, float(pairs.clearance.min()))

@@ -29,9 +29,11 @@ import numpy as np
 
 from .errors import FpsQpError
 
-__all__ = ["plot_run", "plot_comparison", "add_subcommands", "RUN_FIGURES"]
+__all__ = ["plot_run", "plot_comparison", "add_subcommands", "RUN_FIGURES", "RUN_FIGURES_3D"]
 
 RUN_FIGURES = ("potential_field.png", "arm_snapshots.png", "joint_angles.png", "tip_error.png")
+#: The figures of a 3-D run (position or pose task).
+RUN_FIGURES_3D = ("arm_3d.png", "joint_angles.png", "tip_error.png")
 _MAX_POINTS = 20000   # time series are decimated to at most this many samples
 
 
@@ -74,9 +76,12 @@ class _Run:
         self.t = data[:, cols["t"]]
         self.waypoint = data[:, cols["waypoint"]].astype(int)
         self.q = data[:, [cols[n] for n in self.joint_names]]
-        self.tip = data[:, [cols["ee_x"], cols["ee_y"]]]
+        self.task_space = self.doc.get("task_space", "planar")
+        position = ["ee_x", "ee_y"] if self.task_space == "planar" else ["ee_x", "ee_y", "ee_z"]
+        self.tip = data[:, [cols[c] for c in position]]
         path_file = run_dir / "path.csv"
-        self.path = _read_csv(path_file)[1] if path_file.is_file() else np.zeros((0, 2))
+        path = _read_csv(path_file)[1] if path_file.is_file() else np.zeros((0, len(position)))
+        self.path = path.reshape(-1, path.shape[-1] if path.size else len(position))[:, :len(position)]
         fps_file = run_dir / "fps_weights.csv"
         self.fps = _read_csv(fps_file)[1] if fps_file.is_file() else None
         self.label = (f"{self.doc['method'].upper()} / {self.doc['solver']}, {self.robot.n} links: "
@@ -288,10 +293,29 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Pat
     out = Path(out_dir) if out_dir is not None else run_dir
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(run_dir)
+    if run.task_space != "planar":
+        paths = [out / name for name in RUN_FIGURES_3D]
+        for draw, path in zip((_plot_arm_3d, _plot_joints, _plot_error), paths):
+            draw(run, path)
+        return paths
     paths = [out / name for name in RUN_FIGURES]
     for draw, path in zip((_plot_field, _plot_arm, _plot_joints, _plot_error), paths):
         draw(run, path)
     return paths
+
+
+def _plot_arm_3d(run: _Run, out: Path) -> None:
+    """The arm at snapshots among the obstacles, in 3-D with top and side views."""
+    from .plots3d import arm_figure_3d
+
+    picks = _snapshot_indices(len(run.q))
+    frames = [run.robot.state(run.q[i]).joint_points for i in picks]
+    fig = arm_figure_3d(frames, run.scene.obstacles, path=run.path if len(run.path) else None,
+                        goal=np.asarray(run.config.scene.goal), link_radii=run.robot.link_radii,
+                        base=frames[0][0], trajectory_tip=run.tip[_decimate(len(run.tip))],
+                        times=run.t[picks], influence=run.scene.obstacle_influence,
+                        max_snapshots=len(frames), title=f"Arm snapshots\n{run.label}")
+    fig.savefig(out, dpi=130)
 
 
 # -- comparison charts --------------------------------------------------------------------

@@ -1,7 +1,11 @@
 """Serial arms loaded into Pinocchio, and their kinematic state per iteration.
 
 A :class:`Robot` is the serial chain from the model's root to the end-effector frame;
-joints off that chain are locked with Pinocchio's reduced-model builder. A *link* is the
+joints off that chain are locked with Pinocchio's reduced-model builder. Joints are
+revolute, bounded or continuous. A continuous joint's Pinocchio configuration is
+``(cos q, sin q)`` (nq = 2, nv = 1); fps-qp's configuration vector holds one angle per
+joint (nv values) and :meth:`Robot.pinocchio_q` builds Pinocchio's from it, so that
+:meth:`Robot.integrate` is Pinocchio's integration on SO(2) without wrapping the angle. A *link* is the
 segment from one joint origin to the next (the last one ends at the end-effector frame):
 that is what the obstacle and self-collision checks see.
 
@@ -22,7 +26,8 @@ import pinocchio as pin
 from .errors import UrdfError
 from .urdf import planar_chain_urdf
 
-__all__ = ["Robot", "KinematicState", "bundled_urdf", "shifted_jacobian"]
+__all__ = ["Robot", "KinematicState", "bundled_urdf", "shifted_jacobian", "EXAMPLE_ROBOTS",
+           "example_robot_data_dir", "example_robot_urdf"]
 
 _DATA = Path(__file__).resolve().parent / "data"
 
@@ -31,6 +36,70 @@ def bundled_urdf(name: str) -> Path | None:
     """Path of a URDF shipped with fps-qp (``planar_5link.urdf``), or None."""
     path = _DATA / "urdf" / Path(name).name
     return path if path.is_file() else None
+
+
+#: Arms of example-robot-data that fps-qp loads by name: URDF (relative to its ``robots``
+#: folder) and default end-effector frame. Each is loaded and checked in the tests.
+EXAMPLE_ROBOTS: dict[str, tuple[str, str]] = {
+    "panda": ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),
+    "panda_collision": ("panda_description/urdf/panda_collision.urdf", "panda_hand_tcp"),
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0"),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
+    "ur5_limited": ("ur_description/urdf/ur5_joint_limited_robot.urdf", "tool0"),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0"),
+    "kinova": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_eef"),
+    "z1": ("z1_description/urdf/z1.urdf", "link06"),
+    "so101": ("so_arm_description/urdf/so101.urdf", "gripper_frame_link"),
+    "double_pendulum_continuous": ("double_pendulum_description/urdf/double_pendulum_continuous.urdf", "link2"),
+}
+
+
+def example_robot_data_dir() -> Path | None:
+    """The folder that holds example-robot-data's ``robots`` (its package root), or None.
+
+    example-robot-data 6 ships its files without a Python module, under
+    ``cmeel.prefix/share/example-robot-data``; version 4 also had ``example_robot_data``
+    with ``getModelPath``. Both are found through the installed distribution's files.
+    """
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        return None
+    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
+    if (root / "robots").is_dir():
+        return root
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if "robots" in parts and parts[-1].endswith(".urdf"):
+            path = Path(str(dist.locate_file(f)))
+            return path.parents[len(parts) - parts.index("robots") - 1]
+    return None
+
+
+def example_robot_urdf(name: str) -> tuple[Path, str]:
+    """``(URDF path, default end-effector frame)`` of an example-robot-data arm.
+
+    Raises:
+        UrdfError: Unknown name, or example-robot-data is not installed.
+    """
+    if name not in EXAMPLE_ROBOTS:
+        import difflib
+
+        hint = difflib.get_close_matches(name, list(EXAMPLE_ROBOTS), n=1)
+        raise UrdfError(f"unknown example-robot-data arm {name!r}"
+                        + (f" (did you mean {hint[0]!r}?)" if hint else "")
+                        + f"; fps-qp knows: {', '.join(EXAMPLE_ROBOTS)}")
+    root = example_robot_data_dir()
+    if root is None:
+        raise UrdfError("example-robot-data is not installed (pip install example-robot-data)")
+    rel, frame = EXAMPLE_ROBOTS[name]
+    path = root / "robots" / rel
+    if not path.is_file():
+        raise UrdfError(f"example-robot-data at {root} has no {rel} (arm {name!r})")
+    return path, frame
 
 
 @dataclass(frozen=True)
@@ -46,6 +115,7 @@ class KinematicState:
         jacobian_world: Pinocchio's stacked joint Jacobian in the WORLD frame (linear
             rows are the velocity of the point at the world origin), shape (6, n).
         support: ``support[i, k]`` is True when joint k moves link i, shape (n, n).
+        tip_rotation: Orientation of the end-effector frame in the world, shape (3, 3).
     """
 
     q: np.ndarray
@@ -54,6 +124,7 @@ class KinematicState:
     tip_jacobian: np.ndarray
     jacobian_world: np.ndarray
     support: np.ndarray
+    tip_rotation: np.ndarray | None = None
 
     @property
     def link_starts(self) -> np.ndarray:
@@ -154,25 +225,49 @@ class Robot:
             frames = sorted({f.name for f in model.frames} - {"universe"})
             raise UrdfError(f"{source or 'model'}: no frame named {end_effector!r} "
                             f"(frames: {', '.join(frames)})")
-        if model.njoints > 1 and model.joints[1].shortname() in ("JointModelFreeFlyer", "JointModelPlanar"):
-            raise UrdfError(f"{source or 'model'}: has a floating base; fps-qp controls fixed-base arms")
+        for jid in range(1, model.njoints):
+            kind = model.joints[jid].shortname()
+            if kind in ("JointModelFreeFlyer", "JointModelPlanar", "JointModelSpherical", "JointModelSphericalZYX"):
+                raise UrdfError(f"{source or 'model'}: joint {model.names[jid]!r} is {kind[10:]}: the model has a "
+                                "floating (or multi-DoF) base; fps-qp controls fixed-base serial arms (load the "
+                                "URDF without a root joint, or lock the base)")
         model = _reduce_to_chain(model, end_effector, locked_q or {})
+        continuous = []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
-            if joint.nq != 1 or joint.nv != 1 or not joint.shortname().startswith("JointModelR"):
+            kind = joint.shortname()
+            revolute = joint.nv == 1 and kind.startswith(("JointModelR", "JointModelRevolute"))
+            if not revolute:
                 # Prismatic joints are refused for now: a link ending at one changes length,
                 # which the link-point Jacobians (support mask per link) do not model yet.
                 raise UrdfError(f"{source or 'model'}: joint {model.names[jid]!r} is "
-                                f"{joint.shortname()}; fps-qp controls chains of 1-DoF revolute joints")
+                                f"{kind}; fps-qp controls chains of 1-DoF revolute joints")
+            if joint.nq == 2:   # continuous: (cos, sin)
+                continuous.append((joint.idx_q, joint.idx_v))
         self.model = model
         self.data = model.createData()
         self.source = source
+        self.urdf_path: Path | None = None
+        self.locked_q = dict(locked_q or {})
         self.end_effector = end_effector
         self.frame_id = model.getFrameId(end_effector)
         self.joint_names = [model.names[j] for j in range(1, model.njoints)]
         self.n = model.nv
-        self.lower = np.array(model.lowerPositionLimit, dtype=float)
-        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        #: ``(idx_q, idx_v)`` of every continuous joint: ``q_pin[idx_q:idx_q+2] = cos, sin``.
+        self._continuous = np.array(continuous, dtype=int).reshape(-1, 2)
+        self.continuous = np.zeros(self.n, dtype=bool)
+        self.continuous[self._continuous[:, 1]] = True
+        self._plain_q = np.array([model.joints[j].idx_q for j in range(1, model.njoints) if model.joints[j].nq == 1],
+                                 dtype=int)
+        lower = np.full(self.n, -np.inf)
+        upper = np.full(self.n, np.inf)
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            if joint.nq == 1:
+                lower[joint.idx_v] = model.lowerPositionLimit[joint.idx_q]
+                upper[joint.idx_v] = model.upperPositionLimit[joint.idx_q]
+        self.lower = lower
+        self.upper = upper
         support = np.zeros((self.n, self.n), dtype=bool)
         for jid in range(1, model.njoints):
             for s in model.supports[jid]:
@@ -184,6 +279,45 @@ class Robot:
         self._parallel_axis = self._detect_parallel_axes()
         q0 = np.clip(np.zeros(self.n), self.lower, self.upper)
         self.link_lengths = np.linalg.norm(np.diff(self.state(q0).joint_points, axis=0), axis=1)
+        #: Radius of each link's capsule [m] (0: the segment itself, the paper's model).
+        self.link_radii = np.zeros(self.n)
+        #: Links of non-zero length: consecutive joint origins that coincide (a Panda's
+        #: joints 1-2 and 5-6) make a zero-length link, which the self-collision check merges
+        #: into its neighbours so that links meeting at one point are not reported as crossing.
+        self.solid_links = np.flatnonzero(self.link_lengths > 1e-9)
+
+    @property
+    def is_planar(self) -> bool:
+        """Every joint turns about the world z axis, fixed: the paper's planar arm."""
+        if self._parallel_axis is None:
+            return False
+        skew = self._parallel_axis[0]
+        axis = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
+        return bool(abs(abs(axis[2]) - 1.0) < 1e-12)
+
+    def pinocchio_q(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration (nq values) of fps-qp's joint angles ``q`` (nv values)."""
+        q = np.asarray(q, dtype=float)
+        if not self._continuous.size:
+            return q
+        out = np.empty(self.model.nq)
+        iq = self._continuous[:, 0]
+        iv = self._continuous[:, 1]
+        plain = np.ones(self.n, dtype=bool)
+        plain[iv] = False
+        out[self._plain_q] = q[plain]
+        out[iq] = np.cos(q[iv])
+        out[iq + 1] = np.sin(q[iv])
+        return out
+
+    def integrate(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
+        """The configuration after moving at ``qdot`` for ``dt``: Pinocchio's ``integrate``.
+
+        On fps-qp's angle coordinates that is ``q + qdot dt`` for bounded and continuous
+        joints alike (the exponential map of SO(2) adds angles); the tests check it against
+        ``pin.integrate`` on Pinocchio's (cos, sin) configuration.
+        """
+        return q + qdot * dt
 
     def _detect_parallel_axes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(skew(axis), axis * along)`` when every joint is revolute about one fixed axis.
@@ -236,16 +370,35 @@ class Robot:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as err:
             raise UrdfError(f"{path}: does not load as URDF ({str(err).strip().splitlines()[0]})") from err
-        return cls(model, end_effector, source=str(path), locked_q=locked_q)
+        robot = cls(model, end_effector, source=str(path), locked_q=locked_q)
+        robot.urdf_path = path
+        return robot
 
     @classmethod
-    def from_urdf_string(cls, text: str, end_effector: str = "tip", source: str = "<urdf>") -> "Robot":
+    def from_urdf_string(cls, text: str, end_effector: str = "tip", source: str = "<urdf>",
+                         locked_q: dict[str, float] | None = None) -> "Robot":
         """Load a URDF document held in memory."""
         try:
             model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as err:
             raise UrdfError(f"{source}: does not load as URDF ({str(err).strip().splitlines()[0]})") from err
-        return cls(model, end_effector, source=source)
+        return cls(model, end_effector, source=source, locked_q=locked_q)
+
+    @classmethod
+    def from_example_robot_data(cls, name: str, end_effector: str | None = None,
+                                locked_q: dict[str, float] | None = None) -> "Robot":
+        """An arm of example-robot-data by name (see :data:`EXAMPLE_ROBOTS`).
+
+        Args:
+            name: ``panda``, ``ur5``, ``kinova``...
+            end_effector: Frame name; None takes the arm's usual tool frame.
+            locked_q: Values of the joints off the chain (a Panda's fingers) [rad or m].
+        """
+        path, frame = example_robot_urdf(name)
+        robot = cls.from_urdf(path, end_effector or frame, locked_q=locked_q)
+        robot.source = f"example-robot-data:{name} ({path})"
+        robot.urdf_path = path
+        return robot
 
     @classmethod
     def planar_chain(cls, links: int, link_length: float, joint_limit_deg: float = 100.0) -> "Robot":
@@ -267,9 +420,10 @@ class Robot:
             return self.state_reference(q)
         model, data = self.model, self.data
         q = np.array(q, dtype=float)
-        pin.computeJointJacobians(model, data, q)  # also runs forward kinematics
-        pin.updateFramePlacement(model, data, self.frame_id)
-        tip = data.oMf[self.frame_id].translation.copy()
+        pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics
+        placement = pin.updateFramePlacement(model, data, self.frame_id)
+        tip = placement.translation.copy()
+        rotation = placement.rotation.copy()
         jw = np.array(data.J, dtype=float).reshape(6, self.n)
         n = self.n
         points = np.empty((n + 1, 3))
@@ -278,7 +432,7 @@ class Robot:
             tip_jac = np.empty((3, n))
             _state_kernel(jw, tip, skew, offset, points, tip_jac)
             return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
-                                  jacobian_world=jw, support=self._support)
+                                  jacobian_world=jw, support=self._support, tip_rotation=rotation)
         np.add((skew @ jw[:3]).T, offset, out=points[:n])   # p = omega x v + omega (omega . p)
         points[n] = tip
         tx, ty, tz = tip
@@ -288,24 +442,24 @@ class Robot:
         tip_jac[1] = jw[1] + wz * tx - wx * tz
         tip_jac[2] = jw[2] + wx * ty - wy * tx
         return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
-                              jacobian_world=jw, support=self._support)
+                              jacobian_world=jw, support=self._support, tip_rotation=rotation)
 
     def state_reference(self, q: np.ndarray) -> KinematicState:
         """:meth:`state` read entirely from Pinocchio's placements (the reference path)."""
         model, data = self.model, self.data
         q = np.asarray(q, dtype=float)
-        pin.computeJointJacobians(model, data, q)  # also runs forward kinematics
-        pin.updateFramePlacement(model, data, self.frame_id)
-        tip = data.oMf[self.frame_id].translation.copy()
+        pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics
+        placement = pin.updateFramePlacement(model, data, self.frame_id)
+        tip = placement.translation.copy()
         points = np.array([data.oMi[j].translation for j in range(1, model.njoints)] + [tip])
         jw = np.array(data.J, dtype=float).reshape(6, self.n)  # eigenpy returns a 6-vector when n == 1
         tip_jac = shifted_jacobian(jw, tip[None, :])[0]
         return KinematicState(q=q.copy(), joint_points=points, tip=tip, tip_jacobian=tip_jac,
-                              jacobian_world=jw, support=self._support)
+                              jacobian_world=jw, support=self._support, tip_rotation=placement.rotation.copy())
 
     def tip_position(self, q: np.ndarray) -> np.ndarray:
         """End-effector position [m] at ``q``."""
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pin.framesForwardKinematics(self.model, self.data, self.pinocchio_q(np.asarray(q, dtype=float)))
         return self.data.oMf[self.frame_id].translation.copy()
 
     @property
@@ -317,16 +471,44 @@ class Robot:
         return f"Robot({self.source!r}, n={self.n}, end_effector={self.end_effector!r})"
 
 
-def _reduce_to_chain(model: pin.Model, end_effector: str, locked_q: dict[str, float]) -> pin.Model:
-    """The serial chain from the root to the end-effector; other joints locked."""
+def chain_lock(model: pin.Model, end_effector: str,
+               locked_q: dict[str, float] | None = None) -> tuple[list[int], np.ndarray]:
+    """``(joints to lock, reference configuration)`` that reduce ``model`` to the chain from
+    the root to ``end_effector``: Pinocchio's neutral configuration, with ``locked_q``'s
+    values [rad or m] for the named joints off the chain.
+
+    Raises:
+        UrdfError: A locked joint that does not exist, lies on the chain, or is given a value
+            outside its limits.
+    """
     frame = model.frames[model.getFrameId(end_effector)]
     chain = set(model.supports[frame.parentJoint])
     to_lock = [j for j in range(1, model.njoints) if j not in chain]
+    q_ref = pin.neutral(model)
+    for name, value in (locked_q or {}).items():
+        if not model.existJointName(name):
+            raise UrdfError(f"robot.locked_joints: no joint named {name!r}")
+        j = model.getJointId(name)
+        if j in chain:
+            raise UrdfError(f"robot.locked_joints: {name!r} is on the chain to {end_effector!r}; "
+                            "fps-qp controls it (give its start in robot.initial_q_deg)")
+        joint = model.joints[j]
+        if joint.nq == 2:
+            q_ref[joint.idx_q:joint.idx_q + 2] = np.cos(value), np.sin(value)
+            continue
+        if joint.nq != 1:
+            raise UrdfError(f"robot.locked_joints: {name!r} has {joint.nq} configuration values; "
+                            "only 1-DoF joints can be given a value")
+        lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+        if not lo - 1e-12 <= value <= hi + 1e-12:
+            raise UrdfError(f"robot.locked_joints: {name!r} = {value:g} is outside its limits [{lo:g}, {hi:g}]")
+        q_ref[joint.idx_q] = value
+    return to_lock, q_ref
+
+
+def _reduce_to_chain(model: pin.Model, end_effector: str, locked_q: dict[str, float]) -> pin.Model:
+    """The serial chain from the root to the end-effector; other joints locked."""
+    to_lock, q_ref = chain_lock(model, end_effector, locked_q)
     if not to_lock:
         return model
-    q_ref = pin.neutral(model)
-    for name, value in locked_q.items():
-        if model.existJointName(name):
-            j = model.getJointId(name)
-            q_ref[model.joints[j].idx_q] = value
     return pin.buildReducedModel(model, to_lock, q_ref)

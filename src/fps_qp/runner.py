@@ -33,9 +33,10 @@ from .planning import plan_path
 from .robot import Robot, bundled_urdf
 from .scene import Obstacle, Scene
 from .scheduling import FpsScheduler
+from .task_space import TaskSpace, quaternion_of, slerp_path
 from .tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask
 
-__all__ = ["RunResult", "run", "build_robot", "build_scene", "build_method", "initial_configuration",
+__all__ = ["RunResult", "run", "build_robot", "build_scene", "build_method", "build_task", "initial_configuration",
            "REASON_CODES", "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
@@ -71,6 +72,8 @@ class RunResult:
     dt: float = 0.01
     fps_weight_changes: list[tuple[int, int, float]] = field(default_factory=list, repr=False)
     iterations_per_waypoint: list[int] = field(default_factory=list, repr=False)
+    task_space: str = "planar"
+    final_orientation_error_rad: float | None = None
 
     @property
     def reached(self) -> bool:
@@ -86,6 +89,7 @@ class RunResult:
             "reason_code": self.reason_code,
             "method": self.method,
             "solver": self.solver,
+            "task_space": self.task_space,
             "joint_names": self.joint_names,
             "iterations": self.iterations,
             "waypoints": self.waypoints,
@@ -93,6 +97,7 @@ class RunResult:
             "wall_time_s": self.wall_time_s,
             "time_per_iteration_s": self.wall_time_s / self.iterations if self.iterations else None,
             "final_error_m": self.final_error_m,
+            "final_orientation_error_rad": self.final_orientation_error_rad,
             "min_clearance_m": self.min_clearance_m,
             "max_joint_limit_excess_rad": self.max_joint_limit_excess_rad,
             "iterations_per_waypoint": {
@@ -114,21 +119,23 @@ class RunResult:
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        from .plots import RUN_FIGURES
+        from .plots import RUN_FIGURES, RUN_FIGURES_3D
         from .rig.player import LOG_NAME, PLOT_NAME
-        for name in ("fps_weights.csv", *RUN_FIGURES, LOG_NAME, PLOT_NAME):
+        for name in ("fps_weights.csv", *RUN_FIGURES, *RUN_FIGURES_3D, LOG_NAME, PLOT_NAME):
             (out / name).unlink(missing_ok=True)
         (out / "result.json").write_text(json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")
+        task = TaskSpace(self.task_space)
         with open(out / "trajectory.csv", "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["iteration", "t", "waypoint", *self.joint_names, "ee_x", "ee_y"])
+            w.writerow(["iteration", "t", "waypoint", *self.joint_names, *task.columns])
             for k, (q, tip, wp) in enumerate(zip(self.trajectory_q, self.trajectory_tip, self.trajectory_waypoint)):
-                w.writerow([k, repr(k * self.dt), int(wp), *map(repr, map(float, q)), *map(repr, map(float, tip[:2]))])
+                w.writerow([k, repr(k * self.dt), int(wp), *map(repr, map(float, q)),
+                            *map(repr, map(float, tip[:task.width]))])
         with open(out / "path.csv", "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["x", "y"])
+            w.writerow(task.path_columns)
             for p in self.path:
-                w.writerow([repr(float(p[0])), repr(float(p[1]))])
+                w.writerow([repr(float(v)) for v in p[:task.width]])
         if self.method == "fps":
             with open(out / "fps_weights.csv", "w", newline="") as fh:
                 w = csv.writer(fh)
@@ -144,6 +151,8 @@ class RunResult:
         if self.min_clearance_m is not None:
             clear = self.min_clearance_m * 1000
             head += f", min clearance {clear:.2f} mm" if abs(clear) >= 0.01 else f", min clearance {clear * 1000:.1f} um"
+        if self.final_orientation_error_rad is not None:
+            head = head.replace(" mm,", f" mm / {math.degrees(self.final_orientation_error_rad):.2f} deg,", 1)
         return head + (f" ({self.reason_code}: {self.reason})" if self.reason_code else "")
 
 
@@ -162,31 +171,100 @@ def _finite(obj: Any) -> Any:
 # -- building -----------------------------------------------------------------------------
 
 def build_robot(config: Config) -> Robot:
-    """The arm the config names.
+    """The arm the config names, with its link radii.
 
     Raises:
-        ConfigError: The URDF is missing, does not load, or lacks the end-effector frame.
+        ConfigError: The URDF is missing, does not load, lacks the end-effector frame, or a
+            locked joint or a link radius does not fit it.
     """
     rc = config.robot
     file = config.source or None
+    locked = dict(rc.locked_joints or {})
     try:
         if rc.planar_chain is not None:
             pc = rc.planar_chain
             robot = Robot.planar_chain(pc.links, pc.link_length, pc.joint_limit_deg)
-            if rc.end_effector != "tip":
-                robot = Robot(robot.model, rc.end_effector, robot.source)
-            return robot
-        path = Path(rc.urdf)
-        if not path.is_absolute() and config.source:
-            path = Path(config.source).resolve().parent / path
-        if not path.is_file() and bundled_urdf(rc.urdf) is not None:
-            path = bundled_urdf(rc.urdf)
-        if path.is_file():
-            _precheck_urdf(path, file)
-        return Robot.from_urdf(path, rc.end_effector)
+            if (rc.end_effector or "tip") != "tip" or locked:
+                robot = Robot(robot.model, rc.end_effector or "tip", robot.source, locked_q=locked)
+        elif rc.example_robot_data is not None:
+            robot = Robot.from_example_robot_data(rc.example_robot_data, rc.end_effector, locked_q=locked)
+        else:
+            path = Path(rc.urdf)
+            if not path.is_absolute() and config.source:
+                path = Path(config.source).resolve().parent / path
+            if not path.is_file() and bundled_urdf(rc.urdf) is not None:
+                path = bundled_urdf(rc.urdf)
+            if path.is_file():
+                _precheck_urdf(path, file)
+            robot = Robot.from_urdf(path, rc.end_effector or "tip", locked_q=locked)
     except UrdfError as err:
-        key = "robot.end_effector" if rc.urdf is None or "no frame named" in str(err) else "robot.urdf"
-        raise ConfigError(key, str(err), file) from err
+        text = str(err)
+        if text.startswith("robot.locked_joints: "):
+            raise ConfigError("robot.locked_joints", text.split(": ", 1)[1], file) from err
+        source = ("robot.example_robot_data" if rc.example_robot_data is not None else
+                  "robot.urdf" if rc.urdf is not None else "robot.planar_chain")
+        key = "robot.end_effector" if "no frame named" in text else source
+        raise ConfigError(key, text, file) from err
+    if rc.link_radii is not None:
+        radii = np.asarray(rc.link_radii, dtype=float)
+        if radii.size not in (1, robot.n):
+            raise ConfigError("robot.link_radii", f"needs one value per link ({robot.n}) or one for all, "
+                              f"got {radii.size}", file)
+        robot.link_radii = np.broadcast_to(radii, (robot.n,)).copy()
+    return robot
+
+
+def build_obstacle_pairs(config: Config, robot: Robot, scene: Scene):
+    """``state -> ObstaclePairs``: capsules around the links (``robot.collision: capsules``)
+    or the URDF's collision geometry through coal (``urdf``), called right after
+    ``robot.state`` (it reuses that pass's placements).
+
+    Raises:
+        ConfigError: ``urdf`` for a model without collision geometry (or its meshes).
+    """
+    if config.robot.collision == "capsules":
+        radii = robot.link_radii if robot.link_radii.any() else None
+        return lambda state: link_obstacle_pairs(state, scene, radii)
+    from .collision import ExactDistances
+
+    try:
+        exact = ExactDistances.from_robot(robot, scene.obstacles)
+    except UrdfError as err:
+        raise ConfigError("robot.collision", str(err), config.source or None) from err
+    return lambda state: exact.pairs(robot.pinocchio_q(state.q), robot.data, kinematics_done=True)
+
+
+def build_task(config: Config, robot: Robot) -> TaskSpace:
+    """The task space: ``controller.task``, or for ``auto`` planar for a planar arm, else
+    position.
+
+    Raises:
+        ConfigError: The goal's size does not fit the task.
+    """
+    c = config.controller
+    file = config.source or None
+    goal = config.scene.goal
+    kind = c.task
+    if kind == "auto":
+        kind = "planar" if robot.is_planar else "position"
+    want = 2 if kind == "planar" else 3
+    if len(goal) != want:
+        raise ConfigError("scene.goal", f"the {kind} task needs {want} values "
+                          f"({'x, y' if want == 2 else 'x, y, z'}), got {len(goal)}"
+                          + (f" (controller.task: auto picks {kind} for this arm)" if c.task == "auto" else ""),
+                          file)
+    if kind == "planar":
+        for i, o in enumerate(config.scene.obstacles):
+            if o.shape != "cylinder":
+                raise ConfigError(f"scene.obstacles[{i}].shape", "a planar task takes vertical cylinders only "
+                                  "(a sphere needs controller.task: position or pose)", file)
+    if config.scene.goal_orientation is not None and kind != "pose":
+        raise ConfigError("scene.goal_orientation", f"is for controller.task: pose (the task is {kind})", file)
+    axes = config.weights.task_axes
+    if axes is not None and len(axes) != TaskSpace(kind).dim:
+        raise ConfigError("weights.task_axes", f"the {kind} task has {TaskSpace(kind).dim} rows, got {len(axes)} values",
+                          file)
+    return TaskSpace(kind, math.radians(c.orientation_tolerance_deg), c.max_tip_angular_speed)
 
 
 def _precheck_urdf(path: Path, file: str | None) -> None:
@@ -226,8 +304,10 @@ def initial_configuration(config: Config, robot: Robot) -> np.ndarray:
 def build_scene(config: Config) -> Scene:
     """The scene the config names."""
     sc = config.scene
-    return Scene(goal=np.array(sc.goal), obstacles=tuple(Obstacle(np.array(o.center), o.radius) for o in sc.obstacles),
-                 obstacle_influence=sc.obstacle_influence)
+    return Scene(goal=np.array(sc.goal),
+                 obstacles=tuple(Obstacle(np.array(o.center), o.radius, o.shape) for o in sc.obstacles),
+                 obstacle_influence=sc.obstacle_influence,
+                 goal_orientation=None if sc.goal_orientation is None else np.array(sc.goal_orientation))
 
 
 def build_method(config: Config, robot: Robot):
@@ -241,7 +321,8 @@ def build_method(config: Config, robot: Robot):
         potential = SecondaryPotential(robot.lower, robot.upper, g.joint_limit_gain, g.obstacle_gain,
                                        g.singularity_gain)
         return GradientProjection(c.method, potential, g.alpha, damping, g.kp, c.max_tip_speed), None
-    tasks = [EndEffectorTask(w.primary), ObstacleTask(w.obstacle),
+    axes = None if w.task_axes is None else np.array(w.task_axes, dtype=float)
+    tasks = [EndEffectorTask(w.primary, axes), ObstacleTask(w.obstacle),
              JointLimitTask(w.joint_limit, robot.lower, robot.upper, math.radians(w.joint_limit_margin_deg)),
              DampingTask(w.damping)]
     profile = None if c.solver == CLOSED_FORM else load_profile(c.solver)
@@ -259,12 +340,13 @@ def build_method(config: Config, robot: Robot):
     return method, scheduler
 
 
-def loop_settings(config: Config) -> LoopSettings:
+def loop_settings(config: Config, task: TaskSpace | None = None) -> LoopSettings:
     c = config.controller
     return LoopSettings(dt=c.dt, tolerance=c.tolerance, gain=c.gain, max_tip_speed=c.max_tip_speed,
                         path_speed=c.path_speed, max_iterations=c.max_iterations,
                         max_wall_time_s=c.max_wall_time_s,
-                        stall_iterations=c.stall_iterations, self_collision=c.self_collision)
+                        stall_iterations=c.stall_iterations, self_collision=c.self_collision,
+                        task=task or TaskSpace())
 
 
 # -- running ------------------------------------------------------------------------------
@@ -287,59 +369,93 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
     robot = build_robot(config)
     q0 = initial_configuration(config, robot)
     scene = build_scene(config)
-    if scene.goal.size != 2:
-        raise ConfigError("scene.goal", "a planar task needs 2 values", config.source or None)
+    task = build_task(config, robot)
     method, scheduler = build_method(config, robot)
-    settings = loop_settings(config)
+    settings = loop_settings(config, task)
     solver = getattr(method, "solver_name", CLOSED_FORM)
     state = robot.state(q0)
-    start_tip = state.tip[:2].copy()
-    path = np.zeros((0, 2))
+    start = task.measure(state)
+    obstacle_pairs = build_obstacle_pairs(config, robot, scene)
+    path = np.zeros((0, task.width))
 
     def early(code: str, reason: str) -> RunResult:
-        pairs = link_obstacle_pairs(state, scene)
-        outcome = LoopOutcome(q0[None, :], start_tip[None, :], np.zeros(1, int), 0, 0.0,
+        pairs = obstacle_pairs(state)
+        outcome = LoopOutcome(q0[None, :], start[None, :], np.zeros(1, int), 0, 0.0,
                               float(pairs.clearance.min()) if len(pairs) else None, code, reason)
-        return _result(config, robot, config.controller.method, solver, outcome, path)
+        return _result(config, robot, config.controller.method, solver, outcome, path, task)
 
     planner = config.planner
     if planner.max_reach is None:
         planner = dataclasses.replace(planner, max_reach=robot.reach)
-    _check_grid_size(planner, config.source or None)
-    failure = _geometry_failure(robot, scene, state, config.controller.self_collision)
+    base = state.joint_points[0]
+    _check_grid_size(planner, task, start, scene.goal, base, config.source or None)
+    failure = _geometry_failure(robot, scene, state, config.controller.self_collision, obstacle_pairs)
     if failure is not None:
         result = early(*failure)
     else:
         try:
-            path = plan_path(start_tip, scene.goal, scene.obstacles, planner)
+            path = _plan(task, start, scene, planner, base)
         except PlanningError as err:
             result = early(err.reason_code, str(err))
         else:
             bar = _progress_bar(len(path)) if progress else None
             outcome = run_loop(robot, scene, path, q0, _GuardedMethod(method, robot.n, solver), settings, scheduler,
-                               progress=bar.update if bar else None)
+                               progress=bar.update if bar else None, obstacle_pairs=obstacle_pairs)
             if bar:
                 bar.close()
-            result = _result(config, robot, config.controller.method, solver, outcome, path)
+            result = _result(config, robot, config.controller.method, solver, outcome, path, task)
     if out_dir is not None:
         result.write(out_dir)
     return result
 
 
-def _check_grid_size(planner, file: str | None) -> None:
+def _plan(task: TaskSpace, start: np.ndarray, scene: Scene, planner, base: np.ndarray) -> np.ndarray:
+    """The tip's path in the task's own rows (a pose path turns the orientation along it)."""
+    if task.kind == "planar":
+        return plan_path(start, scene.goal, scene.obstacles, planner)
+    from .planning.grid3d import plan_path_3d
+
+    positions = plan_path_3d(start[:3], scene.goal, scene.obstacles, planner, base=base)
+    if task.kind == "position":
+        return positions
+    goal_orientation = scene.goal_orientation if scene.goal_orientation is not None else start[3:]
+    return slerp_path(positions, start[3:], goal_orientation)
+
+
+def _check_grid_size(planner, task: TaskSpace, start: np.ndarray, goal: np.ndarray, base: np.ndarray,
+                     file: str | None) -> None:
     """Refuse a planner grid too large to build (it would exhaust memory, or run for hours)."""
+    if planner.algorithm == "none":
+        return
     h = planner.resolution
-    if planner.workspace is not None:
-        xmin, xmax, ymin, ymax = planner.workspace
+    if task.kind != "planar":
+        if planner.workspace is not None and len(planner.workspace) != 6:
+            raise ConfigError("planner.workspace", "a 3-D task needs 6 values (xmin, xmax, ymin, ymax, zmin, zmax), "
+                              f"got {len(planner.workspace)}", file)
+        from .planning.grid3d import grid_cell_count_3d
+
+        cells = float(grid_cell_count_3d(planner, start[:3], goal, base))
+        where = "the 3-D workspace" if planner.workspace is None else f"{list(planner.workspace)} m"
     else:
-        reach = planner.max_reach
-        xmin, xmax, ymin, ymax = -reach - h, reach + h, -reach - h, reach + h
-    cells = (math.floor((xmax - xmin) / h) + 1.0) * (math.floor((ymax - ymin) / h) + 1.0)
+        if planner.workspace is not None and len(planner.workspace) != 4:
+            raise ConfigError("planner.workspace", "a planar task needs 4 values (xmin, xmax, ymin, ymax), "
+                              f"got {len(planner.workspace)}", file)
+        if planner.workspace is not None:
+            xmin, xmax, ymin, ymax = planner.workspace
+        else:
+            reach = planner.max_reach
+            xmin, xmax, ymin, ymax = -reach - h, reach + h, -reach - h, reach + h
+        cells = (math.floor((xmax - xmin) / h) + 1.0) * (math.floor((ymax - ymin) / h) + 1.0)
+        where = f"[{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}] m"
     if cells > MAX_GRID_CELLS:
         key = "planner.resolution" if planner.workspace is None else "planner.workspace"
         raise ConfigError(key, f"the planner grid would have {cells:.3g} cells (resolution {h:g} m over "
-                          f"[{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}] m); at most {MAX_GRID_CELLS:,} are "
-                          "allowed: coarsen planner.resolution or shrink planner.workspace", file)
+                          f"{where}); at most {MAX_GRID_CELLS:,} are allowed: coarsen planner.resolution "
+                          f"({'0.01 m is typical in 3-D' if task.kind != 'planar' else 'or'} shrink planner.workspace)"
+                          if task.kind != "planar" else
+                          f"the planner grid would have {cells:.3g} cells (resolution {h:g} m over "
+                          f"{where}); at most {MAX_GRID_CELLS:,} are allowed: coarsen planner.resolution or "
+                          "shrink planner.workspace", file)
 
 
 class _GuardedMethod:
@@ -371,33 +487,49 @@ class _GuardedMethod:
         return qdot
 
 
-def _geometry_failure(robot: Robot, scene: Scene, state, check_self: bool = True) -> tuple[str, str] | None:
+def _geometry_failure(robot: Robot, scene: Scene, state, check_self: bool = True,
+                      obstacle_pairs=None) -> tuple[str, str] | None:
     """Failures visible before the loop: goal out of reach or in an obstacle, start in collision."""
     goal = scene.goal
-    base = state.joint_points[0, :2]
+    base = state.joint_points[0, :goal.size]
     dist = float(np.linalg.norm(goal - base))
     lengths = robot.link_lengths
     inner = max(0.0, float(lengths.max() - (lengths.sum() - lengths.max())))
     if dist > robot.reach + 1e-12 or dist < inner - 1e-12:
-        return ("goal_unreachable", f"the goal {goal.tolist()} m lies {dist:.4f} m from the base, outside "
-                f"the reachable annulus [{inner:.4f}, {robot.reach:.4f}] m")
+        shape = "annulus" if goal.size == 2 else "shell"
+        return ("goal_unreachable", f"the goal {goal.tolist()} m lies {dist:.4f} m from the first joint, outside "
+                f"the reachable {shape} [{inner:.4f}, {robot.reach:.4f}] m")
     if scene.obstacles:
         clear = scene.point_clearance(goal[None, :])[0]
         inside = np.flatnonzero(clear < 0)
         if inside.size:
-            return ("goal_in_obstacle", f"the goal {goal.tolist()} m lies inside obstacle {inside[0] + 1}")
-    fault = configuration_faults(robot, state, link_obstacle_pairs(state, scene), check_self)
+            return ("goal_in_obstacle", f"the goal {goal.tolist()} m lies inside obstacle {inside[0] + 1} "
+                    f"(scene.obstacles[{inside[0]}])")
+    if obstacle_pairs is None:
+        radii = robot.link_radii if robot.link_radii.any() else None
+        pairs = link_obstacle_pairs(state, scene, radii)
+    else:
+        pairs = obstacle_pairs(state)
+    fault = configuration_faults(robot, state, pairs, check_self)
     if fault is not None:
         return ("start_in_collision", f"the initial configuration collides: {fault[1]}")
     return None
 
 
 def _result(config: Config, robot: Robot, method: str, solver: str, outcome: LoopOutcome,
-            path: np.ndarray) -> RunResult:
+            path: np.ndarray, task: TaskSpace | None = None) -> RunResult:
+    task = task or TaskSpace()
     scene_goal = np.asarray(config.scene.goal)
     q = outcome.trajectory_q
     excess = np.maximum(np.maximum(q - robot.upper, robot.lower - q), 0.0)
-    final_error = float(np.linalg.norm(outcome.trajectory_tip[-1] - scene_goal))
+    final = outcome.trajectory_tip[-1]
+    final_error = float(np.linalg.norm(final[:scene_goal.size] - scene_goal))
+    orientation_error = None
+    if task.kind == "pose":
+        goal_q = (np.asarray(config.scene.goal_orientation) if config.scene.goal_orientation is not None
+                  else outcome.trajectory_tip[0][3:])
+        dot = abs(float(np.dot(final[3:] / np.linalg.norm(final[3:]), goal_q / np.linalg.norm(goal_q))))
+        orientation_error = 2.0 * math.acos(min(1.0, dot))
     reached = outcome.reason_code is None
     return RunResult(
         status="reached" if reached else "failed", reason=outcome.reason, reason_code=outcome.reason_code,
@@ -408,7 +540,8 @@ def _result(config: Config, robot: Robot, method: str, solver: str, outcome: Loo
         config=config_to_dict(config), trajectory_q=q, trajectory_tip=outcome.trajectory_tip,
         trajectory_waypoint=outcome.trajectory_waypoint, path=path, dt=config.controller.dt,
         fps_weight_changes=[tuple(c) for c in outcome.weight_changes],
-        iterations_per_waypoint=outcome.iterations_per_waypoint)
+        iterations_per_waypoint=outcome.iterations_per_waypoint,
+        task_space=task.kind, final_orientation_error_rad=orientation_error)
 
 
 class _progress_bar:

@@ -108,7 +108,6 @@ def test_nan_and_inf_in_yaml_lists_are_rejected(tmp_path) -> None:
 @pytest.mark.parametrize("overrides, key, fragment", [
     # shapes
     ({"scene.goal": [0.1]}, "scene.goal", "must have 2 values"),
-    ({"scene.goal": [0.1, 0.1, 0.0]}, "scene.goal", "must have 2 values"),
     ({"scene.obstacles": [{"center": [0.1], "radius": 0.01}]}, "scene.obstacles[0].center", "must have 2 values"),
     ({"scene.obstacles": [{"center": [0.1, 0.1], "radius": 0}]}, "scene.obstacles[0].radius", "must be > 0"),
     ({"scene.obstacles": [{"center": [0.1, 0.1], "radius": -0.01}]}, "scene.obstacles[0].radius", "must be > 0"),
@@ -185,8 +184,8 @@ def _write_bytes(path, data: bytes):
 @pytest.mark.parametrize("setup, fragment", [
     (lambda d: d / "missing.yaml", "config file not found"),
     (lambda d: (d / "adir").mkdir() or d / "adir", "is a directory, not a config file"),
-    (lambda d: write_config(d, ""), "give exactly one of robot.planar_chain and robot.urdf"),
-    (lambda d: write_config(d, "# only a comment\n"), "give exactly one of robot.planar_chain and robot.urdf"),
+    (lambda d: write_config(d, ""), "give exactly one of robot.planar_chain, robot.urdf and robot.example_robot_data"),
+    (lambda d: write_config(d, "# only a comment\n"), "give exactly one of robot.planar_chain, robot.urdf and robot.example_robot_data"),
     (lambda d: write_config(d, "- robot\n- scene\n"), "the top level must be a mapping of sections, got list"),
     (lambda d: write_config(d, "just a string\n"), "the top level must be a mapping of sections, got str"),
     (lambda d: write_config(d, "robot:\n  planar_chain: {links: 3\nscene:\n  goal: [1, 2]\n"),

@@ -72,6 +72,13 @@ def tip_jacobian_derivatives_reference(step: StepInput) -> np.ndarray:
     return np.transpose(d, (0, 2, 1))[:, rows, :]  # (k, m, j)
 
 
+def _position_jacobian(step: StepInput) -> np.ndarray:
+    """The position rows of the task Jacobian: the manipulability term measures them (for a
+    pose task the rotation rows are left out)."""
+    J = step.task_jacobian
+    return J if J.shape[0] == len(step.task_rows) else J[:len(step.task_rows)]
+
+
 def adjugate(A: np.ndarray) -> np.ndarray:
     """Adjugate of a small square matrix (exact for sizes 1-3, ``det * inv`` beyond)."""
     m = A.shape[0]
@@ -104,6 +111,10 @@ class SecondaryPotential:
     singularity_gain: float = 1.0
     singularity_eps: float = 1e-4
 
+    def _bounded(self) -> np.ndarray:
+        """Joints with finite limits (continuous joints have none)."""
+        return np.isfinite(self.lower) & np.isfinite(self.upper)
+
     def _active(self, step: StepInput):
         d0 = step.influence_distance
         pairs = step.pairs
@@ -115,13 +126,14 @@ class SecondaryPotential:
     def value(self, step: StepInput) -> float:
         """``z`` at the step's configuration."""
         q = step.state.q
+        bounded = self._bounded()
         mid = 0.5 * (self.lower + self.upper)
-        z = self.joint_limit_gain * float(np.sum(((q - mid) / (self.upper - self.lower)) ** 2))
+        z = self.joint_limit_gain * float(np.sum((((q - mid) / (self.upper - self.lower))[bounded]) ** 2))
         active = self._active(step)
         if len(active):
             c = np.maximum(active.clearance, 1e-6)
             z += self.obstacle_gain * float(np.sum((1 / c - 1 / step.influence_distance) ** 2))
-        J = step.task_jacobian
+        J = _position_jacobian(step)
         z -= self.singularity_gain * float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0) + self.singularity_eps**2))
         return z
 
@@ -130,6 +142,8 @@ class SecondaryPotential:
         q = step.state.q
         span = self.upper - self.lower
         grad = 2 * self.joint_limit_gain * (q - 0.5 * (self.lower + self.upper)) / span**2
+        if not self._bounded().all():
+            grad[~self._bounded()] = 0.0   # a continuous joint has no limit to keep away from
         active = self._active(step)
         if len(active):
             c = np.maximum(active.clearance, 1e-6)
@@ -137,7 +151,7 @@ class SecondaryPotential:
             coef = 2 * self.obstacle_gain * (1 / c - 1 / step.influence_distance) / c**2
             grad += coef @ active.rows(step.state, step.task_rows)
         if self.singularity_gain:
-            J = step.task_jacobian
+            J = _position_jacobian(step)
             A = J @ J.T
             dJ = tip_jacobian_derivatives(step)                # (n, m, n)
             # d det(A) / dq_k = tr(adj(A) dA_k), dA_k = dJ_k J^T + J dJ_k^T.

@@ -2,7 +2,8 @@
 
 :func:`plan_path` is the entry point: it builds the grid and the field of Alg. 1, then
 searches it with the planner that ``settings.algorithm`` names, ``"descent"`` (the paper's
-Alg. 2, which stalls in local minima) or ``"astar"`` (complete). :func:`plan_field` gives
+Alg. 2, which stalls in local minima) or ``"astar"`` (complete); ``"none"`` takes the
+straight line. :func:`~fps_qp.planning.grid3d.plan_path_3d` does the same on a 3-D grid. :func:`plan_field` gives
 the grid and the arrays for a heat map. The path is for the tip only; the IK's
 obstacle-avoidance task keeps the links off the obstacles. All lengths in metres.
 
@@ -37,13 +38,18 @@ from fps_qp.planning.field import (
     repulsive_field,
 )
 from fps_qp.planning.path import path_length, pull_taut, resample_path, simplify_collinear
+from fps_qp.planning.grid3d import Grid3D, grid_cell_count_3d, plan_field_3d, plan_path_3d
 from fps_qp.planning.settings import ALGORITHMS, PlannerSettings
 from fps_qp.scene import Obstacle
 
 __all__ = [
     "ALGORITHMS",
     "Grid",
+    "Grid3D",
     "PlannedField",
+    "grid_cell_count_3d",
+    "plan_field_3d",
+    "plan_path_3d",
     "PlannerSettings",
     "astar_path",
     "attractive_field",
@@ -168,6 +174,9 @@ def plan_path(
         ValueError: ``start`` or ``goal`` is not a finite 2-vector.
     """
     start, goal = _as_point(start, "start"), _as_point(goal, "goal")
+    if settings.algorithm == "none":
+        line = resample_path(np.vstack([start, goal]), settings.resolution) if np.any(start != goal) else start[None]
+        return line if settings.waypoint_spacing is None else resample_path(line, settings.waypoint_spacing)
     planned = plan_field(start, goal, obstacles, settings)
     grid = planned.grid
     start_cell, goal_cell = grid.cell_of(start), grid.cell_of(goal)

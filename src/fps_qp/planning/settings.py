@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 __all__ = ["ALGORITHMS", "PlannerSettings"]
 
-ALGORITHMS = ("astar", "descent")
+ALGORITHMS = ("astar", "descent", "none")
 """Valid values of :attr:`PlannerSettings.algorithm`."""
 
 
@@ -23,7 +23,8 @@ class PlannerSettings:
     Attributes:
         algorithm: ``"astar"``: the complete grid planner (finds a path whenever one exists
             on the grid, keeping away from obstacles where it can); ``"descent"``: the paper's
-            greedy descent of Alg. 2, which stalls in local minima of the field.
+            greedy descent of Alg. 2, which stalls in local minima of the field; ``"none"``:
+            no planner, the straight line from start to goal (resampled at ``resolution``).
         resolution: Grid cell size ``h`` [m]. 2 mm puts about 340 x 340 cells over the
             reach of the paper's 335 mm arm.
         attractive_gain: ``xi`` of Eq. (1) with ``k = 1`` (conic field) [1/m, so that U is
@@ -45,10 +46,13 @@ class PlannerSettings:
             gives the shortest grid path, hugging the clearance boundary; the default 1.0
             makes moving along the clearance boundary cost 5 times as much as in the open,
             so the path keeps away from obstacles where a short detour allows it.
-        workspace: ``(xmin, xmax, ymin, ymax)`` [m] of the grid; ``None`` takes the square
+        workspace: ``(xmin, xmax, ymin, ymax)`` [m] of the grid, with ``zmin, zmax`` after
+            them for a 3-D task; ``None`` takes the square
             ``[-R, R]^2`` that bounds the arm's reach ``R`` (``max_reach``, or when that is
             ``None`` the larger of ``||start||`` and ``||goal||``; the base is at the origin),
-            grown by one cell so that the tip of the stretched arm lies on the grid.
+            grown by one cell so that the tip of the stretched arm lies on the grid. In 3-D
+            the default is the box around start and goal grown by ``max(0.25 R, 0.1 m)`` on
+            every side, inside the cube of half-width ``R`` around the base.
         max_reach: Outer radius [m] of the arm's reachable annulus around the base; cells
             beyond it are blocked. ``None``: no outer limit.
         min_reach: Inner radius [m] of the reachable annulus; cells nearer the base are
@@ -68,7 +72,7 @@ class PlannerSettings:
     influence: float = 0.03
     clearance: float = 0.01
     potential_weight: float = 1.0
-    workspace: tuple[float, float, float, float] | None = None
+    workspace: tuple[float, ...] | None = None
     max_reach: float | None = None
     min_reach: float = 0.0
     smoothing: bool = True
@@ -95,13 +99,13 @@ class PlannerSettings:
         if self.waypoint_spacing is not None:
             _positive("waypoint_spacing", self.waypoint_spacing)
         if self.workspace is not None:
-            if len(self.workspace) != 4 or not all(math.isfinite(v) for v in self.workspace):
-                raise ValueError(f"workspace must be 4 finite numbers, got {self.workspace!r}")
-            xmin, xmax, ymin, ymax = self.workspace
-            if xmax - xmin < self.resolution or ymax - ymin < self.resolution:
+            if len(self.workspace) not in (4, 6) or not all(math.isfinite(v) for v in self.workspace):
+                raise ValueError(f"workspace must be 4 finite numbers (6 in 3-D), got {self.workspace!r}")
+            spans = [self.workspace[i + 1] - self.workspace[i] for i in range(0, len(self.workspace), 2)]
+            if min(spans) < self.resolution:
                 raise ValueError(
                     f"workspace {self.workspace!r} must span at least one cell "
-                    f"({self.resolution} m) in x and in y"
+                    f"({self.resolution} m) along every axis"
                 )
 
 

@@ -107,6 +107,8 @@ def fused_objective(tasks: list[Task], step: StepInput) -> Objective | None:
     if slots is False:
         return None
     primary, obstacle, limit, damping = (tasks[i] if i >= 0 else None for i in slots)
+    if primary is not None and primary.axes is not None:
+        return None   # per-axis weights: the kernel takes one scalar weight
     state = step.state
     n = state.q.size
     J = np.ascontiguousarray(step.task_jacobian, dtype=float)
