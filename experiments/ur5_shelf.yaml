@@ -22,6 +22,8 @@ controller:
   solver: daqp
   hard_joint_limits: true
   tolerance: 0.005
+fps:
+  when_slow: increase   # raise W when slow (the paper's literal rule: --set fps.when_slow=decrease)
 weights:
   primary: 1.0e5
   obstacle: 2.0e7

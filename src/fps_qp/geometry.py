@@ -54,6 +54,8 @@ class ObstaclePairs:
         """
         if not len(self):
             return np.zeros((0, state.q.size))
+        if tuple(task_rows) == (0, 1, 2):
+            return self.rows_of(np.arange(len(self)), state, task_rows)
         jac = state.point_jacobians(self.point, self.link)  # (p, 3, n)
         rows = list(task_rows)
         return -np.einsum("pi,pin->pn", self.normal[:, rows], jac[:, rows, :])
@@ -62,10 +64,14 @@ class ObstaclePairs:
                 task_rows: tuple[int, ...] = (0, 1)) -> np.ndarray:
         """``self.select(index).rows(state, task_rows)`` without building the selection.
 
-        For the planar rows (0, 1) the two shifted Jacobian rows of Eq. (17) are written
-        out and contracted with the normal directly, shape (len(index), n).
+        For the planar rows (0, 1) and the 3-D rows (0, 1, 2) the shifted Jacobian rows of
+        Eq. (17) are written out and contracted with the normal directly, shape
+        (len(index), n), in the order of ``index``.
         """
-        if tuple(task_rows) != (0, 1):
+        task_rows = tuple(task_rows)
+        if task_rows == (0, 1, 2):
+            return self._rows3_of(np.asarray(index), state)
+        if task_rows != (0, 1):
             mask = np.zeros(len(self), dtype=bool)
             mask[index] = True
             return self.select(mask).rows(state, task_rows)
@@ -85,6 +91,33 @@ class ObstaclePairs:
         jy = jw[1] + jw[5] * px - jw[3] * pz
         rows = normal[:, 0:1] * jx
         rows += normal[:, 1:2] * jy
+        rows *= state.support[self.link[index]]
+        return np.negative(rows, out=rows)
+
+    def _rows3_of(self, index: np.ndarray, state: KinematicState) -> np.ndarray:
+        """:meth:`rows_of` for the 3-D rows (0, 1, 2): Eq. (17)'s three shifted rows, written out."""
+        if index.dtype == bool:
+            index = np.flatnonzero(index)
+        n = state.q.size
+        if not index.size:
+            return np.zeros((0, n))
+        jw = state.jacobian_world
+        if COMPILED:
+            out = np.empty((index.size, n))
+            _rows3_kernel(np.ascontiguousarray(jw, dtype=float), np.ascontiguousarray(self.point, dtype=float),
+                          np.ascontiguousarray(self.normal, dtype=float),
+                          np.ascontiguousarray(self.link, dtype=np.int64),
+                          np.ascontiguousarray(index, dtype=np.int64), np.ascontiguousarray(state.support), out)
+            return out
+        point = self.point[index]
+        normal = self.normal[index]
+        px, py, pz = point[:, 0:1], point[:, 1:2], point[:, 2:3]
+        jx = jw[0] + jw[4] * pz - jw[5] * py
+        jy = jw[1] + jw[5] * px - jw[3] * pz
+        jz = jw[2] + jw[3] * py - jw[4] * px
+        rows = normal[:, 0:1] * jx
+        rows += normal[:, 1:2] * jy
+        rows += normal[:, 2:3] * jz
         rows *= state.support[self.link[index]]
         return np.negative(rows, out=rows)
 
@@ -165,6 +198,9 @@ def link_obstacle_pairs_3d(state: KinematicState, scene: Scene,
     length minus the obstacle's and the link's radius. The normal is the gradient of the
     distance with respect to the closest point, so ``-n^T J(point)`` (Eq. 16) is the rate
     at which the clearance shrinks, for capsules as for segments.
+
+    Computed by the compiled kernel when numba is installed (see :data:`COMPILED`), else by
+    numpy on (n, k, 3) arrays; both do the same arithmetic and the tests hold them to it.
     """
     points = state.joint_points
     n = points.shape[0] - 1
@@ -172,10 +208,19 @@ def link_obstacle_pairs_3d(state: KinematicState, scene: Scene,
     if k == 0:
         empty = np.zeros((0, 3))
         return ObstaclePairs(np.zeros(0, int), np.zeros(0, int), empty, empty, np.zeros(0))
-    centers = np.zeros((k, 3))
-    for j, o in enumerate(scene.obstacles):
-        centers[j, :o.center.size] = o.center
-    wz = scene.spheres.astype(float)                                        # (k,)
+    centers, obstacle_radii, wz = _scene_arrays_3d(scene)                  # (k, 3), (k,), (k,)
+    if COMPILED:
+        if link_radii is None:
+            extra = np.zeros(n)
+        else:
+            extra = np.ascontiguousarray(np.broadcast_to(np.asarray(link_radii, dtype=float), (n,)))
+        point = np.empty((n * k, 3))
+        normal = np.empty((n * k, 3))
+        clearance = np.empty(n * k)
+        _pairs3d_kernel(np.ascontiguousarray(points, dtype=float), centers, obstacle_radii, wz, extra,
+                        link_radii is not None, point, normal, clearance)
+        link, obstacle = _pair_index(n, k)
+        return ObstaclePairs(link, obstacle, point, normal, clearance)
     start = points[:-1, None, :]                                            # (n, 1, 3)
     seg = points[1:, None, :] - start                                       # (n, 1, 3)
     weight = np.ones((1, k, 3))
@@ -187,7 +232,7 @@ def link_obstacle_pairs_3d(state: KinematicState, scene: Scene,
     offset = (point - centers[None, :, :]) * weight
     dist = np.sqrt((offset * offset).sum(axis=2))                           # Eq. (14)
     normal = offset / np.maximum(dist, 1e-300)[..., None]                   # Eq. (15)
-    radii = scene.radii[None, :]
+    radii = obstacle_radii[None, :]
     if link_radii is not None:
         radii = radii + np.asarray(link_radii, dtype=float)[:, None]
     link, obstacle = _pair_index(n, k)
@@ -228,6 +273,9 @@ def link_obstacle_pairs_reference(state: KinematicState, scene: Scene) -> Obstac
 # (obstacles tuple, centres (k, 2), radii (k,)): one tuple, replaced whole, so that a thread
 # never reads the centres of one scene with the radii of another.
 _SCENE_CACHE: tuple = (None, np.zeros((0, 2)), np.zeros(0))
+# (obstacles tuple, centres (k, 3) with a cylinder's z = 0, radii (k,), sphere weight wz (k,)),
+# the same way, for link_obstacle_pairs_3d.
+_SCENE3_CACHE: tuple = (None, np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 _PAIR_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 _SELF_CACHE: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -247,6 +295,25 @@ def _scene_arrays(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         radii.setflags(write=False)
         cached = _SCENE_CACHE = (obstacles, centers, radii)
     return cached[1], cached[2]
+
+
+def _scene_arrays_3d(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scene's (k, 3) centres, radii and z weights (1.0 sphere, 0.0 cylinder), rebuilt
+    only when its obstacle tuple changes (read-only, one tuple replaced whole)."""
+    global _SCENE3_CACHE
+    obstacles = scene.obstacles
+    cached = _SCENE3_CACHE
+    if cached[0] is not obstacles:
+        k = len(obstacles)
+        centers = np.zeros((k, 3))
+        for j, o in enumerate(obstacles):
+            centers[j, :o.center.size] = o.center
+        radii = np.ascontiguousarray(scene.radii, dtype=float)
+        wz = np.ascontiguousarray(scene.spheres.astype(float))
+        for a in (centers, radii, wz):
+            a.setflags(write=False)
+        cached = _SCENE3_CACHE = (obstacles, centers, radii, wz)
+    return cached[1], cached[2], cached[3]
 
 
 def _pair_index(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -447,5 +514,57 @@ if COMPILED:
                     jx = jw[0, col] + jw[4, col] * pz - jw[5, col] * py
                     jy = jw[1, col] + jw[5, col] * px - jw[3, col] * pz
                     out[r, col] = -(nx * jx + ny * jy)
+                else:
+                    out[r, col] = 0.0
+
+    @_jit
+    def _pairs3d_kernel(points, centers, radii, wz, link_radii, with_link_radii, point, normal, clearance):
+        # link_obstacle_pairs_3d per pair: the z terms weighted by wz (1 sphere, 0 cylinder),
+        # each sum in numpy's order (x + y) + z.
+        n = points.shape[0] - 1
+        k = centers.shape[0]
+        for i in range(n):
+            sx, sy, sz = points[i, 0], points[i, 1], points[i, 2]
+            dx, dy, dz = points[i + 1, 0] - sx, points[i + 1, 1] - sy, points[i + 1, 2] - sz
+            for j in range(k):
+                w = wz[j]
+                cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
+                length2 = max(dx * dx + dy * dy + dz * dz * w, 1e-300)
+                t = ((cx - sx) * dx + (cy - sy) * dy + (cz - sz) * dz * w) / length2
+                t = min(max(t, 0.0), 1.0)
+                p = i * k + j
+                px = sx + t * dx
+                py = sy + t * dy
+                pz = sz + t * dz
+                point[p, 0] = px
+                point[p, 1] = py
+                point[p, 2] = pz
+                ox = px - cx
+                oy = py - cy
+                oz = (pz - cz) * w
+                dist = np.sqrt(ox * ox + oy * oy + oz * oz)
+                safe = max(dist, 1e-300)
+                normal[p, 0] = ox / safe
+                normal[p, 1] = oy / safe
+                normal[p, 2] = oz / safe
+                if with_link_radii:
+                    clearance[p] = dist - (radii[j] + link_radii[i])
+                else:
+                    clearance[p] = dist - radii[j]
+
+    @_jit
+    def _rows3_kernel(jw, point, normal, link, index, support, out):
+        n = jw.shape[1]
+        for r in range(index.shape[0]):
+            p = index[r]
+            px, py, pz = point[p, 0], point[p, 1], point[p, 2]
+            nx, ny, nz = normal[p, 0], normal[p, 1], normal[p, 2]
+            li = link[p]
+            for col in range(n):
+                if support[li, col]:
+                    jx = jw[0, col] + jw[4, col] * pz - jw[5, col] * py
+                    jy = jw[1, col] + jw[5, col] * px - jw[3, col] * pz
+                    jz = jw[2, col] + jw[3, col] * py - jw[4, col] * px
+                    out[r, col] = -(nx * jx + ny * jy + nz * jz)
                 else:
                     out[r, col] = 0.0
