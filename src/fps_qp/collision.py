@@ -246,7 +246,10 @@ class ExactDistances:
             convex_hulls: See :func:`load_collision_model`.
             kwargs: ``cylinder_height``, ``gjk_tolerance``.
         """
-        path = Path(urdf_path if urdf_path is not None else (robot.urdf_path or robot.source))
+        if urdf_path is None and robot.urdf_path is None:
+            raise UrdfError(f"{robot.source}: exact distances need a robot loaded from a URDF "
+                            "(robot.urdf or robot.example_robot_data), with collision geometry")
+        path = Path(urdf_path if urdf_path is not None else robot.urdf_path)
         if not path.is_file():
             raise UrdfError(f"URDF file not found: {path}")
         full = pin.buildModelFromUrdf(str(path))

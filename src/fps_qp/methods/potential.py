@@ -111,9 +111,19 @@ class SecondaryPotential:
     singularity_gain: float = 1.0
     singularity_eps: float = 1e-4
 
+    def __post_init__(self) -> None:
+        bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
+        # Mid-range and span of each joint; a continuous joint (no limits) gets 0 and 1, and
+        # its term is left out, so no inf - inf is ever formed.
+        object.__setattr__(self, "_limited", bounded)
+        object.__setattr__(self, "_mid", np.where(bounded, 0.5 * (np.where(bounded, self.lower, 0.0)
+                                                                  + np.where(bounded, self.upper, 0.0)), 0.0))
+        object.__setattr__(self, "_span", np.where(bounded, np.where(bounded, self.upper, 1.0)
+                                                   - np.where(bounded, self.lower, 0.0), 1.0))
+
     def _bounded(self) -> np.ndarray:
         """Joints with finite limits (continuous joints have none)."""
-        return np.isfinite(self.lower) & np.isfinite(self.upper)
+        return self._limited
 
     def _active(self, step: StepInput):
         d0 = step.influence_distance
@@ -126,9 +136,7 @@ class SecondaryPotential:
     def value(self, step: StepInput) -> float:
         """``z`` at the step's configuration."""
         q = step.state.q
-        bounded = self._bounded()
-        mid = 0.5 * (self.lower + self.upper)
-        z = self.joint_limit_gain * float(np.sum((((q - mid) / (self.upper - self.lower))[bounded]) ** 2))
+        z = self.joint_limit_gain * float(np.sum((((q - self._mid) / self._span)[self._limited]) ** 2))
         active = self._active(step)
         if len(active):
             c = np.maximum(active.clearance, 1e-6)
@@ -140,10 +148,9 @@ class SecondaryPotential:
     def gradient(self, step: StepInput) -> np.ndarray:
         """``grad z`` with respect to q, shape (n,)."""
         q = step.state.q
-        span = self.upper - self.lower
-        grad = 2 * self.joint_limit_gain * (q - 0.5 * (self.lower + self.upper)) / span**2
-        if not self._bounded().all():
-            grad[~self._bounded()] = 0.0   # a continuous joint has no limit to keep away from
+        grad = 2 * self.joint_limit_gain * (q - self._mid) / self._span**2
+        if not self._limited.all():
+            grad[~self._limited] = 0.0   # a continuous joint has no limit to keep away from
         active = self._active(step)
         if len(active):
             c = np.maximum(active.clearance, 1e-6)
