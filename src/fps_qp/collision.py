@@ -217,11 +217,10 @@ class ExactDistances:
         for req in self.geometry_data.distanceRequests:
             req.gjk_tolerance = gjk_tolerance
             req.enable_signed_distance = True
-        # Is the robot geometry the pair's first object (coal's o1)? It decides the sign of n.
-        self._robot_first = np.array([gm.collisionPairs[p].first == g
-                                      for p, g in enumerate(np.repeat(robot_ids, len(obstacle_ids)))],
-                                     dtype=bool)
-        self._all_robot_first = bool(self._robot_first.all())
+        # The robot geometry must be each pair's first object (coal's o1): that fixes the sign
+        # of coal's normal. Pinocchio orders a pair by index, and the obstacles come last.
+        if any(gm.collisionPairs[p].first != g for p, g in enumerate(np.repeat(robot_ids, len(obstacle_ids)))):
+            raise AssertionError("a collision pair does not list the robot geometry first")
         # References into the GeometryData's result vector (never resized): read each call.
         self._results = list(self.geometry_data.distanceResults)
         self._pair_geoms = [(gm.collisionPairs[p].first, gm.collisionPairs[p].second)
@@ -297,16 +296,9 @@ class ExactDistances:
             pin.computeDistances(model, data, gm, gd, np.asarray(q_pin, dtype=float))
         results = self._results
         clearance = np.array([r.min_distance for r in results], dtype=float)
-        if self._all_robot_first:
-            point = np.array([r.getNearestPoint1() for r in results], dtype=float)
-            # coal's normal points from the robot (o1) to the obstacle (o2); ours the other way.
-            normal = np.negative(np.array([r.normal for r in results], dtype=float))
-        else:  # pragma: no cover - Pinocchio keeps the (robot, obstacle) order it is given
-            first = self._robot_first
-            point = np.array([r.getNearestPoint1() if f else r.getNearestPoint2()
-                              for r, f in zip(results, first)], dtype=float)
-            normal = np.array([r.normal for r in results], dtype=float)
-            normal[first] *= -1.0
+        point = np.array([r.getNearestPoint1() for r in results], dtype=float)
+        # coal's normal points from the robot (o1) to the obstacle (o2); ours the other way.
+        normal = np.negative(np.array([r.normal for r in results], dtype=float))
         failed = ~(np.abs(clearance) < 1e300)
         if failed.any():   # GJK/EPA did not converge at this tolerance: redo those pairs
             self._retry(np.flatnonzero(failed), clearance, point, normal)
@@ -334,10 +326,9 @@ class ExactDistances:
             d = coal.distance(o1.geometry, t1, o2.geometry, t2, request, res)
             if not abs(d) < 1e300:
                 raise RuntimeError(f"coal found no distance between {o1.name!r} and {o2.name!r}")
-            robot_first = bool(self._robot_first[i])
             clearance[i] = d
-            point[i] = res.getNearestPoint1() if robot_first else res.getNearestPoint2()
-            normal[i] = -res.normal if robot_first else res.normal
+            point[i] = res.getNearestPoint1()
+            normal[i] = -res.normal
 
     def __repr__(self) -> str:
         return (f"ExactDistances({len(self.robot_geometry)} robot geometries x "

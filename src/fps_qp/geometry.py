@@ -69,55 +69,38 @@ class ObstaclePairs:
         (len(index), n), in the order of ``index``.
         """
         task_rows = tuple(task_rows)
-        if task_rows == (0, 1, 2):
-            return self._rows3_of(np.asarray(index), state)
-        if task_rows != (0, 1):
+        if task_rows not in ((0, 1), (0, 1, 2)):
             mask = np.zeros(len(self), dtype=bool)
             mask[index] = True
             return self.select(mask).rows(state, task_rows)
-        n = state.q.size
-        if not index.size:
-            return np.zeros((0, n))
-        jw = state.jacobian_world
-        if COMPILED:
-            out = np.empty((index.size, n))
-            _rows_kernel(np.ascontiguousarray(jw), self.point, self.normal, self.link,
-                         np.ascontiguousarray(index, dtype=np.int64), state.support, out)
-            return out
-        point = self.point[index]
-        normal = self.normal[index]
-        px, py, pz = point[:, 0:1], point[:, 1:2], point[:, 2:3]
-        jx = jw[0] + jw[4] * pz - jw[5] * py
-        jy = jw[1] + jw[5] * px - jw[3] * pz
-        rows = normal[:, 0:1] * jx
-        rows += normal[:, 1:2] * jy
-        rows *= state.support[self.link[index]]
-        return np.negative(rows, out=rows)
-
-    def _rows3_of(self, index: np.ndarray, state: KinematicState) -> np.ndarray:
-        """:meth:`rows_of` for the 3-D rows (0, 1, 2): Eq. (17)'s three shifted rows, written out."""
+        index = np.asarray(index)
         if index.dtype == bool:
             index = np.flatnonzero(index)
         n = state.q.size
         if not index.size:
             return np.zeros((0, n))
-        jw = state.jacobian_world
+        with_z = len(task_rows) == 3
         if COMPILED:
             out = np.empty((index.size, n))
-            _rows3_kernel(np.ascontiguousarray(jw, dtype=float), np.ascontiguousarray(self.point, dtype=float),
-                          np.ascontiguousarray(self.normal, dtype=float),
-                          np.ascontiguousarray(self.link, dtype=np.int64),
-                          np.ascontiguousarray(index, dtype=np.int64), np.ascontiguousarray(state.support), out)
+            kernel = _rows3_kernel if with_z else _rows_kernel
+            kernel(np.ascontiguousarray(state.jacobian_world), self.point, self.normal, self.link,
+                   np.ascontiguousarray(index, dtype=np.int64), state.support, out)
             return out
+        return self._rows_numpy(index, state, with_z)
+
+    def _rows_numpy(self, index: np.ndarray, state: KinematicState, with_z: bool) -> np.ndarray:
+        """The numpy body of :meth:`rows_of`: Eq. (17)'s shifted rows x, y (and z) written
+        out and contracted with the normal, operation for operation as the kernels do."""
+        jw = state.jacobian_world
         point = self.point[index]
         normal = self.normal[index]
         px, py, pz = point[:, 0:1], point[:, 1:2], point[:, 2:3]
         jx = jw[0] + jw[4] * pz - jw[5] * py
         jy = jw[1] + jw[5] * px - jw[3] * pz
-        jz = jw[2] + jw[3] * py - jw[4] * px
         rows = normal[:, 0:1] * jx
         rows += normal[:, 1:2] * jy
-        rows += normal[:, 2:3] * jz
+        if with_z:
+            rows += normal[:, 2:3] * (jw[2] + jw[3] * py - jw[4] * px)
         rows *= state.support[self.link[index]]
         return np.negative(rows, out=rows)
 
@@ -304,10 +287,9 @@ def _scene_arrays_3d(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     obstacles = scene.obstacles
     cached = _SCENE3_CACHE
     if cached[0] is not obstacles:
-        k = len(obstacles)
-        centers = np.zeros((k, 3))
-        for j, o in enumerate(obstacles):
-            centers[j, :o.center.size] = o.center
+        given = scene.centers                      # (k, 2) when every obstacle is a cylinder
+        centers = np.zeros((len(obstacles), 3))
+        centers[:, :given.shape[1]] = given
         radii = np.ascontiguousarray(scene.radii, dtype=float)
         wz = np.ascontiguousarray(scene.spheres.astype(float))
         for a in (centers, radii, wz):

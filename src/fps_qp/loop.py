@@ -9,7 +9,6 @@ iteration and wall-time budgets. The loop never raises for these: it stops and s
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -26,7 +25,7 @@ from .scheduling import FpsScheduler, WeightChange
 from .task_space import TaskSpace
 from .tasks.base import StepInput
 
-__all__ = ["LoopSettings", "LoopOutcome", "run_loop", "configuration_faults", "commanded_velocity"]
+__all__ = ["LoopSettings", "LoopOutcome", "run_loop", "configuration_faults", "commanded_velocity", "capsule_pairs"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +86,13 @@ class LoopOutcome:
 def commanded_velocity(error: np.ndarray, settings: LoopSettings) -> np.ndarray:
     """The common rule: ``xdot = K (x_d - x)``, clipped to ``max_tip_speed`` [m/s]."""
     return settings.task.commanded(error, settings.gain, settings.max_tip_speed)
+
+
+def capsule_pairs(robot: Robot, scene: Scene) -> Callable[[KinematicState], ObstaclePairs]:
+    """``state -> ObstaclePairs`` of the robot's links (capsules of ``robot.link_radii``, or
+    the bare segments when every radius is 0) against the scene's obstacles."""
+    radii = robot.link_radii if robot.link_radii.any() else None
+    return lambda state: link_obstacle_pairs(state, scene, radii)
 
 
 def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
@@ -152,16 +158,12 @@ def run_loop(robot: Robot, scene: Scene, path: np.ndarray, q0: np.ndarray, metho
         settings: Step rule and budgets.
         scheduler: FPS, or None for constant weights.
         progress: Called as ``progress(iteration, waypoints_reached, total)`` now and then.
-        obstacle_pairs: The link-obstacle pairs of a state; None: the capsules (or segments)
-            of :func:`~fps_qp.geometry.link_obstacle_pairs` with the robot's link radii.
+        obstacle_pairs: The link-obstacle pairs of a state; None: :func:`capsule_pairs`.
     """
     task = settings.task
     rows = task.rows
     if obstacle_pairs is None:
-        radii = robot.link_radii if robot.link_radii.any() else None
-
-        def obstacle_pairs(state: KinematicState) -> ObstaclePairs:
-            return link_obstacle_pairs(state, scene, radii)
+        obstacle_pairs = capsule_pairs(robot, scene)
     dt = settings.dt
     tol = settings.tolerance
     q = np.array(q0, dtype=float)

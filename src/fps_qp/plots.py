@@ -80,8 +80,9 @@ class _Run:
         position = ["ee_x", "ee_y"] if self.task_space == "planar" else ["ee_x", "ee_y", "ee_z"]
         self.tip = data[:, [cols[c] for c in position]]
         path_file = run_dir / "path.csv"
-        path = _read_csv(path_file)[1] if path_file.is_file() else np.zeros((0, len(position)))
-        self.path = path.reshape(-1, path.shape[-1] if path.size else len(position))[:, :len(position)]
+        # A pose path's quaternion columns are not drawn: keep the position.
+        self.path = (_read_csv(path_file)[1][:, :len(position)] if path_file.is_file()
+                     else np.zeros((0, len(position))))
         fps_file = run_dir / "fps_weights.csv"
         self.fps = _read_csv(fps_file)[1] if fps_file.is_file() else None
         self.label = (f"{self.doc['method'].upper()} / {self.doc['solver']}, {self.robot.n} links: "

@@ -303,9 +303,7 @@ class Robot:
         out = np.empty(self.model.nq)
         iq = self._continuous[:, 0]
         iv = self._continuous[:, 1]
-        plain = np.ones(self.n, dtype=bool)
-        plain[iv] = False
-        out[self._plain_q] = q[plain]
+        out[self._plain_q] = q[~self.continuous]
         out[iq] = np.cos(q[iv])
         out[iq + 1] = np.sin(q[iv])
         return out

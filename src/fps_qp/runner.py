@@ -22,9 +22,8 @@ import numpy as np
 
 from .config import MAX_LINKS, Config, config_to_dict
 from .errors import ConfigError, NoSolutionFound, PlanningError, UrdfError
-from .geometry import link_obstacle_pairs
 from .limits import JointPositionLimit, JointVelocityLimit, ObstacleDamper
-from .loop import LoopOutcome, LoopSettings, configuration_faults, run_loop
+from .loop import LoopOutcome, LoopSettings, capsule_pairs, configuration_faults, run_loop
 from .methods.gradient_projection import GradientProjection
 from .methods.potential import SecondaryPotential
 from .methods.solvers import CLOSED_FORM, load_profile
@@ -223,8 +222,7 @@ def build_obstacle_pairs(config: Config, robot: Robot, scene: Scene):
         ConfigError: ``urdf`` for a model without collision geometry (or its meshes).
     """
     if config.robot.collision == "capsules":
-        radii = robot.link_radii if robot.link_radii.any() else None
-        return lambda state: link_obstacle_pairs(state, scene, radii)
+        return capsule_pairs(robot, scene)
     from .collision import ExactDistances
 
     try:
@@ -449,13 +447,10 @@ def _check_grid_size(planner, task: TaskSpace, start: np.ndarray, goal: np.ndarr
         where = f"[{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}] m"
     if cells > MAX_GRID_CELLS:
         key = "planner.resolution" if planner.workspace is None else "planner.workspace"
+        typical = " (0.01 m is typical in 3-D)" if task.kind != "planar" else ""
         raise ConfigError(key, f"the planner grid would have {cells:.3g} cells (resolution {h:g} m over "
-                          f"{where}); at most {MAX_GRID_CELLS:,} are allowed: coarsen planner.resolution "
-                          f"({'0.01 m is typical in 3-D' if task.kind != 'planar' else 'or'} shrink planner.workspace)"
-                          if task.kind != "planar" else
-                          f"the planner grid would have {cells:.3g} cells (resolution {h:g} m over "
-                          f"{where}); at most {MAX_GRID_CELLS:,} are allowed: coarsen planner.resolution or "
-                          "shrink planner.workspace", file)
+                          f"{where}); at most {MAX_GRID_CELLS:,} are allowed: coarsen planner.resolution{typical} "
+                          "or shrink planner.workspace", file)
 
 
 class _GuardedMethod:
@@ -487,8 +482,8 @@ class _GuardedMethod:
         return qdot
 
 
-def _geometry_failure(robot: Robot, scene: Scene, state, check_self: bool = True,
-                      obstacle_pairs=None) -> tuple[str, str] | None:
+def _geometry_failure(robot: Robot, scene: Scene, state, check_self: bool,
+                      obstacle_pairs) -> tuple[str, str] | None:
     """Failures visible before the loop: goal out of reach or in an obstacle, start in collision."""
     goal = scene.goal
     base = state.joint_points[0, :goal.size]
@@ -505,12 +500,7 @@ def _geometry_failure(robot: Robot, scene: Scene, state, check_self: bool = True
         if inside.size:
             return ("goal_in_obstacle", f"the goal {goal.tolist()} m lies inside obstacle {inside[0] + 1} "
                     f"(scene.obstacles[{inside[0]}])")
-    if obstacle_pairs is None:
-        radii = robot.link_radii if robot.link_radii.any() else None
-        pairs = link_obstacle_pairs(state, scene, radii)
-    else:
-        pairs = obstacle_pairs(state)
-    fault = configuration_faults(robot, state, pairs, check_self)
+    fault = configuration_faults(robot, state, obstacle_pairs(state), check_self)
     if fault is not None:
         return ("start_in_collision", f"the initial configuration collides: {fault[1]}")
     return None
