@@ -25,7 +25,7 @@ from fps_qp.planning.field import Grid, repulsive_field
 from fps_qp.planning.settings import PlannerSettings
 from fps_qp.scene import Obstacle
 
-__all__ = ["step_penalty", "astar_path"]
+__all__ = ["step_penalty", "capped_penalty", "astar_path"]
 
 
 def step_penalty(
@@ -48,8 +48,13 @@ def step_penalty(
         Shape ``grid.shape``, finite and ``>= 0``.
     """
     d0 = settings.influence
-    rho = repulsive_field(grid, obstacles, eta=d0**2, d0=d0)
-    cap = max(2.0 * d0 / grid.resolution - 1.0, 0.0) ** 2
+    return capped_penalty(repulsive_field(grid, obstacles, eta=d0**2, d0=d0), settings, grid.resolution)
+
+
+def capped_penalty(rho: np.ndarray, settings: PlannerSettings, resolution: float) -> np.ndarray:
+    """``potential_weight * min(rho, rho(h/2))``: the step penalty from the normalised field
+    ``rho`` of :func:`step_penalty` (on any grid, the 3-D planner's too)."""
+    cap = max(2.0 * settings.influence / resolution - 1.0, 0.0) ** 2
     penalty: np.ndarray = settings.potential_weight * np.minimum(rho, cap)
     return penalty
 

@@ -22,6 +22,7 @@ __all__ = [
     "make_grid",
     "attractive_field",
     "repulsive_field",
+    "repulsive_from_distances",
     "potential_field",
     "clearance_field",
     "blocked_mask",
@@ -184,9 +185,17 @@ def repulsive_field(grid: Grid, obstacles: Sequence[Obstacle], eta: float, d0: f
     Returns:
         ``U_rep`` at every cell, shape (nx, ny), ``>= 0``.
     """
-    u_rep = np.zeros(grid.shape)
-    for obstacle in obstacles:  # vectorised over the cells; obstacles are few
-        d = _centre_distance(grid, obstacle) - obstacle.radius
+    return repulsive_from_distances((_centre_distance(grid, o) - o.radius for o in obstacles), grid.shape,
+                                    eta, d0)
+
+
+def repulsive_from_distances(surface_distances, shape: tuple[int, ...], eta: float, d0: float) -> np.ndarray:
+    """Eq. (3) summed over the obstacles, from each obstacle's distance-to-surface array [m]
+    (broadcast to ``shape``): the body of :func:`repulsive_field` on any grid (the 3-D
+    planner's too). ``+inf`` where a distance is <= 0."""
+    u_rep = np.zeros(shape)
+    for d in surface_distances:  # vectorised over the cells; obstacles are few
+        d = np.broadcast_to(d, shape)
         near = (d > 0) & (d <= d0)
         u_rep[near] += eta * (1.0 / d[near] - 1.0 / d0) ** 2
         u_rep[d <= 0] = np.inf

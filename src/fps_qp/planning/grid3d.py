@@ -37,6 +37,9 @@ import numpy as np
 from scipy import ndimage
 
 from fps_qp.errors import NoPathFound, PlannerStalled
+from fps_qp.planning.astar import capped_penalty
+from fps_qp.planning.field import repulsive_from_distances
+from fps_qp.planning.path import path_length, resample_polyline
 from fps_qp.planning.settings import PlannerSettings
 from fps_qp.scene import Obstacle
 
@@ -300,13 +303,8 @@ def repulsive_field_3d(
     Returns:
         ``U_rep``, shape (nx, ny, nz), ``>= 0``.
     """
-    u_rep = np.zeros(grid.shape)
-    for obstacle in obstacles:  # vectorised over the cells; obstacles are few
-        d = np.broadcast_to(_axis_distance(grid, obstacle) - obstacle.radius, grid.shape)
-        near = (d > 0) & (d <= d0)
-        u_rep[near] += eta * (1.0 / d[near] - 1.0 / d0) ** 2
-        u_rep[d <= 0] = np.inf
-    return u_rep
+    return repulsive_from_distances((_axis_distance(grid, o) - o.radius for o in obstacles), grid.shape,
+                                    eta, d0)
 
 
 def potential_field_3d(
@@ -369,10 +367,7 @@ def step_penalty_3d(
     :func:`fps_qp.planning.astar.step_penalty`: ``rho = (d0/d - 1)^2`` summed over the
     obstacles, capped at its value at ``d = h/2``. Shape (nx, ny, nz), finite, ``>= 0``."""
     d0 = settings.influence
-    rho = repulsive_field_3d(grid, obstacles, eta=d0**2, d0=d0)
-    cap = max(2.0 * d0 / grid.resolution - 1.0, 0.0) ** 2
-    penalty: np.ndarray = settings.potential_weight * np.minimum(rho, cap)
-    return penalty
+    return capped_penalty(repulsive_field_3d(grid, obstacles, eta=d0**2, d0=d0), settings, grid.resolution)
 
 
 @dataclass(frozen=True, eq=False)
@@ -766,8 +761,7 @@ def greedy_descent_3d(
 
 def path_length_3d(path: np.ndarray) -> float:
     """Arc length [m] of the polyline through ``path`` (r, 3)."""
-    path = np.asarray(path, dtype=float)
-    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    return path_length(path)
 
 
 def resample_path_3d(path: np.ndarray, spacing: float) -> np.ndarray:
@@ -778,20 +772,7 @@ def resample_path_3d(path: np.ndarray, spacing: float) -> np.ndarray:
     Returns:
         Shape (n + 1, 3); ``path[:1]`` when the path has zero length.
     """
-    path = _as_path(path)
-    if not (math.isfinite(spacing) and spacing > 0):
-        raise ValueError(f"spacing must be a finite number > 0, got {spacing!r}")
-    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    keep = np.concatenate([[True], steps > 0])
-    path, steps = path[keep], steps[steps > 0]
-    arc = np.concatenate([[0.0], np.cumsum(steps)])
-    total = arc[-1]
-    if total == 0:
-        return path[:1].copy()
-    targets = np.linspace(0.0, total, math.ceil(total / spacing) + 1)
-    out = np.column_stack([np.interp(targets, arc, path[:, a]) for a in range(3)])
-    out[0], out[-1] = path[0], path[-1]
-    return out
+    return resample_polyline(_as_path(path), spacing)
 
 
 def subdivide_path_3d(path: np.ndarray, spacing: float) -> np.ndarray:

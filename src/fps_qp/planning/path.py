@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
-__all__ = ["path_length", "resample_path", "simplify_collinear", "pull_taut"]
+__all__ = ["path_length", "resample_path", "resample_polyline", "simplify_collinear", "pull_taut"]
 
 
 def path_length(path: np.ndarray) -> float:
-    """Arc length [m] of the polyline through the waypoints ``path`` (r, 2)."""
+    """Arc length [m] of the polyline through the waypoints ``path`` (r, 2), or (r, d)."""
     return float(np.sum(_step_lengths(np.asarray(path, dtype=float))))
 
 
@@ -32,7 +32,12 @@ def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
     Raises:
         ValueError: ``spacing`` is not a positive number, or ``path`` is not (r, 2), r >= 1.
     """
-    path = _as_path(path)
+    return resample_polyline(_as_path(path), spacing)
+
+
+def resample_polyline(path: np.ndarray, spacing: float) -> np.ndarray:
+    """:func:`resample_path` for a polyline of any dimension, shape (r, d), r >= 1 (the
+    3-D planner's paths too)."""
     if not (math.isfinite(spacing) and spacing > 0):
         raise ValueError(f"spacing must be a finite number > 0, got {spacing!r}")
     steps = _step_lengths(path)
@@ -44,9 +49,7 @@ def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
         return path[:1].copy()
     pieces = math.ceil(total / spacing)
     targets = np.linspace(0.0, total, pieces + 1)
-    resampled = np.column_stack(
-        [np.interp(targets, arc, path[:, 0]), np.interp(targets, arc, path[:, 1])]
-    )
+    resampled = np.column_stack([np.interp(targets, arc, path[:, a]) for a in range(path.shape[1])])
     resampled[0], resampled[-1] = path[0], path[-1]
     return resampled
 
@@ -149,7 +152,9 @@ def _as_path(path: np.ndarray) -> np.ndarray:
 
 
 def _step_lengths(path: np.ndarray) -> np.ndarray:
-    # hypot, not norm: a tiny step must not underflow to zero length
     steps = np.diff(path, axis=0)
+    if steps.shape[1] != 2:
+        return np.linalg.norm(steps, axis=1)
+    # hypot, not norm: a tiny step must not underflow to zero length
     lengths: np.ndarray = np.hypot(steps[:, 0], steps[:, 1])
     return lengths
