@@ -25,19 +25,6 @@ from fps_qp.robot import Robot, bundled_urdf
 from fps_qp.scene import Obstacle, Scene
 from fps_qp.tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask, StepInput
 
-@pytest.fixture(params=["numpy", "compiled"])
-def kernel_path(request, monkeypatch) -> str:
-    """Run a test once on the numpy fast path and once on the compiled (numba) kernels."""
-    from fps_qp import geometry, robot
-
-    if request.param == "compiled" and not geometry.COMPILED:
-        pytest.skip("numba not installed (or FPS_QP_NUMBA=0): no compiled kernels")
-    if request.param == "numpy":
-        monkeypatch.setattr(geometry, "COMPILED", False)
-        monkeypatch.setattr(robot, "COMPILED", False)
-    return request.param
-
-
 WARM = [name for name in sorted(WARM_BACKENDS) if name in qpsolvers.available_solvers]
 # How closely a warm backend's step matches qpsolvers.solve_qp on the same problem (relative).
 WARM_RTOL = {"daqp": 1e-9, "osqp": 1e-5}

@@ -19,19 +19,6 @@ from fps_qp.scene import Obstacle, Scene
 RTOL = 1e-14
 
 
-@pytest.fixture(params=["numpy", "compiled"])
-def kernel_path(request, monkeypatch) -> str:
-    """Run a test once on the numpy fast path and once on the compiled (numba) kernels."""
-    from fps_qp import geometry, robot
-
-    if request.param == "compiled" and not geometry.COMPILED:
-        pytest.skip("numba not installed (or FPS_QP_NUMBA=0): no compiled kernels")
-    if request.param == "numpy":
-        monkeypatch.setattr(geometry, "COMPILED", False)
-        monkeypatch.setattr(robot, "COMPILED", False)
-    return request.param
-
-
 @pytest.fixture(scope="module")
 def panda() -> Robot:
     return Robot.from_example_robot_data("panda")

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,6 +40,7 @@ from fps_qp.planning.astar import capped_penalty
 from fps_qp.planning.field import repulsive_from_distances
 from fps_qp.planning.path import path_length, resample_polyline
 from fps_qp.planning.settings import PlannerSettings
+from fps_qp.robot import _numba_jit
 from fps_qp.scene import Obstacle
 
 __all__ = [
@@ -500,18 +500,6 @@ def _passable_cells(
 
 
 # -- A* --------------------------------------------------------------------------------------
-
-
-def _numba_jit():  # type: ignore[no-untyped-def]
-    """numba's ``njit`` with fps-qp's options, or None (not installed, or FPS_QP_NUMBA=0);
-    the same switch as :func:`fps_qp.robot._numba_jit` (not imported: it loads pinocchio)."""
-    if os.environ.get("FPS_QP_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    return numba.njit(cache=True, error_model="numpy", nogil=True)
 
 
 def _astar_kernel(  # type: ignore[no-untyped-def]
