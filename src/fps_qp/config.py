@@ -25,7 +25,9 @@ import yaml
 from .errors import ConfigError
 from .methods.solvers import CLOSED_FORM, available_solvers
 from .planning.settings import ALGORITHMS, PlannerSettings
+from .scene import SHAPES
 from .scheduling.fps import DIRECTIONS, FUNCTIONS, FpsSettings
+from .task_space import TASKS
 
 __all__ = [
     "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
@@ -83,7 +85,7 @@ class PlanarChainConfig:
 
 ROBOT_SOURCES = ("planar_chain", "urdf", "example_robot_data")
 COLLISION_MODELS = ("capsules", "urdf")
-TASK_CHOICES = ("auto", "planar", "position", "pose")
+TASK_CHOICES = ("auto", *TASKS)
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,7 @@ class RobotConfig:
 class ObstacleConfig:
     center: tuple[float, ...] = _f((0.0, 0.0), "centre: (x, y) of a cylinder's axis, (x, y, z) of a sphere", "m")
     radius: float = _f(0.012, "radius", "m", lo=0, lo_open=True)
-    shape: str = _f("cylinder", "cylinder (vertical, infinite height: the paper's) or sphere", choices=("cylinder", "sphere"))
+    shape: str = _f("cylinder", "cylinder (vertical, infinite height: the paper's) or sphere", choices=SHAPES)
 
 
 @dataclass(frozen=True)
@@ -322,9 +324,9 @@ def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None) ->
     if radii is not None and any(not (r >= 0) for r in radii):
         raise ConfigError("robot.link_radii", f"must be >= 0, got {list(radii)}", file)
     quat = built["scene"].goal_orientation
-    if quat is not None and not math.isclose(math.sqrt(sum(v * v for v in quat)), 1.0, abs_tol=1e-3):
-        raise ConfigError("scene.goal_orientation", "must be a unit quaternion (x, y, z, w), got norm "
-                          f"{math.sqrt(sum(v * v for v in quat)):.4g}", file)
+    norm = math.hypot(*quat) if quat is not None else 1.0
+    if not math.isclose(norm, 1.0, abs_tol=1e-3):
+        raise ConfigError("scene.goal_orientation", f"must be a unit quaternion (x, y, z, w), got norm {norm:.4g}", file)
     return Config(**built, source=str(file) if file else "")
 
 

@@ -294,13 +294,12 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Pat
     out = Path(out_dir) if out_dir is not None else run_dir
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(run_dir)
-    if run.task_space != "planar":
-        paths = [out / name for name in RUN_FIGURES_3D]
-        for draw, path in zip((_plot_arm_3d, _plot_joints, _plot_error), paths):
-            draw(run, path)
-        return paths
-    paths = [out / name for name in RUN_FIGURES]
-    for draw, path in zip((_plot_field, _plot_arm, _plot_joints, _plot_error), paths):
+    if run.task_space == "planar":
+        names, draws = RUN_FIGURES, (_plot_field, _plot_arm, _plot_joints, _plot_error)
+    else:
+        names, draws = RUN_FIGURES_3D, (_plot_arm_3d, _plot_joints, _plot_error)
+    paths = [out / name for name in names]
+    for draw, path in zip(draws, paths):
         draw(run, path)
     return paths
 
@@ -311,12 +310,11 @@ def _plot_arm_3d(run: _Run, out: Path) -> None:
 
     picks = _snapshot_indices(len(run.q))
     frames = [run.robot.state(run.q[i]).joint_points for i in picks]
-    fig = arm_figure_3d(frames, run.scene.obstacles, path=run.path if len(run.path) else None,
-                        goal=np.asarray(run.config.scene.goal), link_radii=run.robot.link_radii,
-                        base=frames[0][0], trajectory_tip=run.tip[_decimate(len(run.tip))],
-                        times=run.t[picks], influence=run.scene.obstacle_influence,
-                        max_snapshots=len(frames), title=f"Arm snapshots\n{run.label}")
-    fig.savefig(out, dpi=130)
+    arm_figure_3d(frames, run.scene.obstacles, path=run.path if len(run.path) else None,
+                  goal=np.asarray(run.config.scene.goal), link_radii=run.robot.link_radii,
+                  base=frames[0][0], trajectory_tip=run.tip[_decimate(len(run.tip))],
+                  times=run.t[picks], influence=run.scene.obstacle_influence,
+                  max_snapshots=len(frames), title=f"Arm snapshots\n{run.label}", out=out)
 
 
 # -- comparison charts --------------------------------------------------------------------
