@@ -11,7 +11,8 @@ The one-call API::
 from .config import Config, config_from_dict, load_config
 from .errors import ConfigError, FpsQpError, NoSolutionFound
 from .robot import KinematicState, Robot
-from .runner import RunResult, run
+from .results import RunResult
+from .runner import run
 from .scene import Obstacle, Scene
 
 __version__ = "0.1.0"

@@ -22,7 +22,8 @@ from typing import Any
 
 from ..config import config_from_dict
 from ..errors import FpsQpError
-from ..runner import RunResult, run
+from ..results import RunResult
+from ..runner import run
 from .plan import RunTask
 
 __all__ = ["execute_task", "row_from_result", "killed_row", "error_row", "redirect_output", "RESULT_FIELDS"]
