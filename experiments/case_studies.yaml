@@ -16,6 +16,8 @@ description: >-
   closed form (Eq. 22), at the default gain K = 10 1/s and in the paper profile K = 1 1/s.
   Each FPS cell also gets its constant-weight control (WLN at the weights FPS ended with).
 base: case_study_2.yaml
+set:                                 # pinned (the profile axis pins controller.gain)
+  fps.when_slow: decrease            # the paper's literal rule
 repeats: 10
 jobs: 1
 budget_s: 120

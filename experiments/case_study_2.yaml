@@ -30,6 +30,9 @@ controller:
   hard_joint_limits: true
   tolerance: 0.005
   max_iterations: 200000
+  gain: 10.0          # K of xdot = K (x_d - x) [1/s], pinned: the default may change
+fps:
+  when_slow: decrease  # the paper's literal rule (W down when slow), pinned
 weights:
   primary: 1.0e5       # W  = 0.1 I2 per mm^2
   obstacle: 2.0e7      # Wc = 20 I per mm^2

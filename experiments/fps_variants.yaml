@@ -18,6 +18,7 @@ set:
   controller.solver: closed-form
   controller.hard_joint_limits: false
   controller.gain: 1.0
+  fps.when_slow: decrease    # pinned; the rule axis sets it for its FPS cells
   controller.tolerance: 0.005
   weights.obstacle: 2.0e6
   scene.obstacle_influence: 0.02

@@ -12,6 +12,9 @@ description: >-
   (experiments/panda_spheres.yaml): every method, and FPS/WLN through the closed form and
   the default install's QP backends. QP runs use hard joint bounds; the closed form cannot.
 base: panda_spheres.yaml
+set:                                 # pinned; the method axis sets fps.when_slow for its FPS cells
+  controller.gain: 10.0              # [1/s]
+  fps.when_slow: increase            # the base's (unused by WLN, GGPM, CLIK)
 repeats: 3
 jobs: 1
 budget_s: 120

@@ -20,6 +20,7 @@ set:
   controller.gain: 1.0          # the paper profile: waypoints take tens of iterations
   controller.tolerance: 0.005   # 5 mm, as in the paper
   weights.obstacle: 2.0e6       # Wc = 2 per mm^2 (Tables 1-4), in 1/m^2
+  fps.when_slow: decrease       # the paper's literal rule, pinned
 repeats: 10
 jobs: 1                         # one run at a time: these are timings
 budget_s: 120                   # per run; the paper's slowest successful run took 141 s in MATLAB

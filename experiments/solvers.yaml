@@ -15,6 +15,8 @@ description: >-
 base: case_study_2.yaml
 set:
   controller.method: wln
+  controller.gain: 10.0         # pinned [1/s]
+  fps.when_slow: decrease       # pinned (unused by WLN)
 repeats: 5
 jobs: 1
 budget_s: 60

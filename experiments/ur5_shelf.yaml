@@ -22,6 +22,7 @@ controller:
   solver: daqp
   hard_joint_limits: true
   tolerance: 0.005
+  gain: 10.0          # K of xdot = K (x_d - x) [1/s], pinned: the default may change
 fps:
   when_slow: increase   # raise W when slow (the paper's literal rule: --set fps.when_slow=decrease)
 weights:
