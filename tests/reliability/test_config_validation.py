@@ -10,7 +10,8 @@ import typing
 
 import pytest
 
-from fps_qp.config import _FOREIGN_META, _SECTIONS, MAX_LINKS, config_from_dict, load_config
+from fps_qp.config import MAX_LINKS, config_from_dict, load_config
+from fps_qp.config.schema import FOREIGN_META, SECTIONS
 from fps_qp.errors import ConfigError
 from fps_qp.methods.solvers import available_solvers
 from fps_qp.runner import MAX_GRID_CELLS, run
@@ -32,9 +33,9 @@ def _leaf_keys():
             if len(inner) == 1 and dataclasses.is_dataclass(inner[0]):
                 walk(inner[0], key)
                 continue
-            rows.append((key, inner[0], f.metadata or _FOREIGN_META.get(cls, {}).get(f.name, {})))
+            rows.append((key, inner[0], f.metadata or FOREIGN_META.get(cls, {}).get(f.name, {})))
 
-    for name, cls in _SECTIONS.items():
+    for name, cls in SECTIONS.items():
         walk(cls, name)
     return rows
 
@@ -125,7 +126,7 @@ def test_nan_and_inf_in_yaml_lists_are_rejected(tmp_path) -> None:
     ({"robot.planar_chain": {"link": 3}}, "robot.planar_chain.link", "did you mean 'links'"),
     ({"weights.zzz": 1}, "weights.zzz", "valid keys: primary"),
     # choices
-    ({"controller.method": "newton"}, "controller.method", "must be one of fps, wln, ggpm, clik"),
+    ({"controller.method": "newton"}, "controller.method", "must be one of wln, fps, ggpm, clik"),
     ({"planner.algorithm": "dijkstra"}, "planner.algorithm", "must be one of astar, descent"),
     ({"fps.function": "cubic"}, "fps.function", "must be one of linear, geometric, quadratic"),
     ({"fps.when_slow": "up"}, "fps.when_slow", "must be one of decrease, increase"),

@@ -6,7 +6,7 @@
     outcome = compare(load_spec("experiments/paper_tables.yaml"), jobs=1, progress=True)
 
 * :mod:`.spec`: the spec format (axes, named override bundles, exclusions, controls, tables)
-  and its validation;
+  and its validation (:mod:`.spec_values`: the checks of single values);
 * :mod:`.plan`: cells, their resolved configs and run keys;
 * :mod:`.executors`: a local process pool with per-run deadlines, or a Dask cluster;
 * :mod:`.worker`: one run, as its process executes it;

@@ -161,43 +161,67 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
     todo = [t for t in stage1 if (t.key, t.repeat) not in results]
     n_controls = sum(len(control_sources(c, cells)) for c in spec.controls) * repeats
     bar = _Progress(len(stage1) + n_controls, len(stage1) - len(todo), spec.name, progress)
-    ran = 0
-
-    def done(task: RunTask, row: dict[str, Any]) -> None:
-        nonlocal ran
-        ran += 1
-        row = {**row, "run_key": task.key, "repeat": task.repeat, "session": session}
-        write_row_json(Path(task.run_dir), row)
-        results[(task.key, task.repeat)] = row
-        bar.update(row)
-
+    recorder = _Recorder(session, results, bar)
     try:
-        executor.run(todo, done)
-        controls: list[Cell] = []
-        for control in spec.controls:
-            for source in control_sources(control, cells):
-                scales = [results[(source.key, r)].get("fps_final_scale") for r in range(1, repeats + 1)
-                          if (source.key, r) in results]
-                scales = [s for s in scales if s is not None]
-                if not scales:
-                    warnings.warn(f"control {control.name!r} of {source.title}: its FPS runs recorded no final "
-                                  "scale (killed?); no control run", stacklevel=2)
-                    bar.grow(-repeats)
-                    continue
-                controls.append(control_cell(spec, control, source, float(np.median(scales))))
+        executor.run(todo, recorder.done)
+        controls = _control_cells(spec, cells, results, repeats, bar)
         stage2 = tasks_for(controls, spec, out, repeats, keep)
         stage2_keys = {(t.key, t.repeat) for t in stage2}
         already = sum(k in results for k in stage2_keys)
         bar.grow(len(stage2) - n_controls)
         bar.bar.update(already)
-        executor.run([t for t in stage2 if (t.key, t.repeat) not in results], done)
+        executor.run([t for t in stage2 if (t.key, t.repeat) not in results], recorder.done)
     finally:
         bar.close()
         if own_executor:
             executor.close()
 
+    rows, summary, chart_paths = _write_outputs(spec, out, _rows([*cells, *controls], results, repeats),
+                                                sessions, command, repeats, charts)
+    kept = sum((t.key, t.repeat) in before for t in [*stage1, *stage2])
+    return CompareOutcome(out, rows, recorder.ran, kept, summary, chart_paths)
+
+
+@dataclass
+class _Recorder:
+    """Takes each finished run's row: stamps it with its key, repeat and session, writes its
+    ``row.json`` (so that an interrupted comparison resumes) and counts it."""
+
+    session: str
+    results: dict[tuple[str, int], dict[str, Any]]
+    bar: _Progress
+    ran: int = 0
+
+    def done(self, task: RunTask, row: dict[str, Any]) -> None:
+        self.ran += 1
+        row = {**row, "run_key": task.key, "repeat": task.repeat, "session": self.session}
+        write_row_json(Path(task.run_dir), row)
+        self.results[(task.key, task.repeat)] = row
+        self.bar.update(row)
+
+
+def _control_cells(spec: CompareSpec, cells: list[Cell], results: Mapping[tuple[str, int], dict[str, Any]],
+                   repeats: int, bar: _Progress) -> list[Cell]:
+    """The controls of the FPS cells, each at the median final scale of its FPS runs."""
+    controls: list[Cell] = []
+    for control in spec.controls:
+        for source in control_sources(control, cells):
+            scales = [results[(source.key, r)].get("fps_final_scale") for r in range(1, repeats + 1)
+                      if (source.key, r) in results]
+            scales = [s for s in scales if s is not None]
+            if not scales:
+                warnings.warn(f"control {control.name!r} of {source.title}: its FPS runs recorded no final "
+                              "scale (killed?); no control run", stacklevel=3)
+                bar.grow(-repeats)
+                continue
+            controls.append(control_cell(spec, control, source, float(np.median(scales))))
+    return controls
+
+
+def _rows(cells: list[Cell], results: Mapping[tuple[str, int], dict[str, Any]], repeats: int) -> list[dict[str, Any]]:
+    """One row of ``runs.csv`` per (cell, repeat) that has a result: the cell's labels, then the run's row."""
     rows = []
-    for cell in [*cells, *controls]:
+    for cell in cells:
         for repeat in range(1, repeats + 1):
             result = results.get((cell.key, repeat))
             if result is None:
@@ -207,6 +231,12 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
             row.update({k: v for k, v in result.items() if k not in row})
             row["run_dir"] = f"runs/{cell.key}/{repeat}"
             rows.append(row)
+    return rows
+
+
+def _write_outputs(spec: CompareSpec, out: Path, rows: list[dict[str, Any]], sessions: dict, command: str,
+                   repeats: int, charts: bool) -> tuple[list[dict[str, Any]], Path, list[Path]]:
+    """Write ``runs.csv``, ``summary.md`` and the charts; return the rows as ``runs.csv`` reads back."""
     columns = run_columns([a.name for a in spec.axes])
     write_runs_csv(out / "runs.csv", columns, rows)
     rows = read_runs_csv(out / "runs.csv")   # the summary is computed from what runs.csv says
@@ -216,5 +246,4 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
     if charts:
         from ..plots import plot_comparison
         chart_paths = plot_comparison(spec, rows, out)
-    kept = sum((t.key, t.repeat) in before for t in [*stage1, *stage2])
-    return CompareOutcome(out, rows, ran, kept, summary, chart_paths)
+    return rows, summary, chart_paths

@@ -37,17 +37,16 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
-from ..config import describe_keys, yaml_load
+from ..config import parse_yaml
 from ..errors import ConfigError
 from ..methods.solvers import available_solvers
+from .spec_values import (as_bool, as_choice, as_int, as_list, as_number, as_string, check_known,
+                          check_override_key, label_of, overrides_of, resolve_path)
 
 __all__ = ["AxisValue", "Axis", "ControlSpec", "TableSpec", "ReferenceSpec", "CompareSpec",
            "load_spec", "spec_from_dict", "check_override_key", "METRICS", "Metric", "RESERVED_COLUMNS"]
@@ -223,14 +222,7 @@ def load_spec(path: str | Path) -> CompareSpec:
     path = Path(path)
     if not path.is_file():
         raise ConfigError("", "spec file not found", path)
-    try:
-        data = yaml_load(path.read_text())
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise ConfigError("", f"YAML syntax error at {where}{problem}", path) from err
-    return spec_from_dict(data, path)
+    return spec_from_dict(parse_yaml(path.read_text(), path), path)
 
 
 def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
@@ -238,10 +230,10 @@ def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
     path = Path(path).resolve()
     if not isinstance(data, Mapping):
         raise ConfigError("", f"a spec must be a mapping, got {type(data).__name__}", path)
-    _unknown(data, _TOP_KEYS, "", path)
+    check_known(data, _TOP_KEYS, "", path)
     if "base" not in data:
         raise ConfigError("base", "missing: name the base config file (relative to the spec)", path)
-    base = _string(data["base"], "base", path)
+    base = as_string(data["base"], "base", path)
     base_path = (path.parent / base).resolve()
     if not base_path.is_file():
         raise ConfigError("base", f"config file {base!r} not found (looked for {base_path})", path)
@@ -249,28 +241,28 @@ def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
         raise ConfigError("axes", "missing: give at least one axis to sweep", path)
     axes = _axes(data["axes"], path)
     names = [a.name for a in axes]
-    overrides = _overrides(data.get("set") or {}, "set", path)
+    overrides = overrides_of(data.get("set") or {}, "set", path)
     spec = CompareSpec(
-        name=_string(data.get("name", path.stem), "name", path),
+        name=as_string(data.get("name", path.stem), "name", path),
         source=path,
         base=base_path,
         axes=axes,
         overrides=overrides,
-        description=_string(data.get("description", ""), "description", path),
-        notes=_string(data.get("notes", ""), "notes", path),
-        repeats=_integer(data.get("repeats", 1), "repeats", path, lo=1),
-        jobs=None if data.get("jobs") is None else _integer(data["jobs"], "jobs", path, lo=1),
-        budget_s=None if data.get("budget_s") is None else _number(data["budget_s"], "budget_s", path, positive=True),
-        kill_margin_s=_number(data.get("kill_margin_s", 30.0), "kill_margin_s", path),
-        keep_trajectories=_boolean(data.get("keep_trajectories", False), "keep_trajectories", path),
+        description=as_string(data.get("description", ""), "description", path),
+        notes=as_string(data.get("notes", ""), "notes", path),
+        repeats=as_int(data.get("repeats", 1), "repeats", path, lo=1),
+        jobs=None if data.get("jobs") is None else as_int(data["jobs"], "jobs", path, lo=1),
+        budget_s=None if data.get("budget_s") is None else as_number(data["budget_s"], "budget_s", path, positive=True),
+        kill_margin_s=as_number(data.get("kill_margin_s", 30.0), "kill_margin_s", path),
+        keep_trajectories=as_bool(data.get("keep_trajectories", False), "keep_trajectories", path),
         exclude=tuple(_selection(item, f"exclude[{i}]", axes, path)
-                      for i, item in enumerate(_list(data.get("exclude") or [], "exclude", path))),
+                      for i, item in enumerate(as_list(data.get("exclude") or [], "exclude", path))),
         controls=tuple(_control(item, i, axes, path)
-                       for i, item in enumerate(_list(data.get("controls") or [], "controls", path))),
+                       for i, item in enumerate(as_list(data.get("controls") or [], "controls", path))),
         tables=tuple(_table(item, i, axes, path)
-                     for i, item in enumerate(_list(data.get("tables") or [], "tables", path))),
+                     for i, item in enumerate(as_list(data.get("tables") or [], "tables", path))),
         reference=_reference(data.get("reference"), axes, path),
-        spread=_choice(data.get("spread", "iqr"), "spread", ("iqr", "range"), path),
+        spread=as_choice(data.get("spread", "iqr"), "spread", ("iqr", "range"), path),
     )
     if not spec.tables:
         columns = names[1] if len(names) > 1 else None
@@ -296,8 +288,8 @@ def _axes(data: Any, path: Path) -> tuple[Axis, ...]:
                                   "(controller.method: [fps, wln]), or use {key: ..., values: [...]}", path)
             axes.append(_plain_axis(name, name, value, None, where, path))
         elif isinstance(value, Mapping) and "key" in value:
-            _unknown(value, ("key", "values", "labels"), where, path)
-            key = _string(value["key"], f"{where}.key", path)
+            check_known(value, ("key", "values", "labels"), where, path)
+            key = as_string(value["key"], f"{where}.key", path)
             if "values" not in value:
                 raise ConfigError(f"{where}.values", "missing", path)
             labels = value.get("labels")
@@ -308,7 +300,7 @@ def _axes(data: Any, path: Path) -> tuple[Axis, ...]:
             values = []
             for label, bundle in value.items():
                 bundle = {} if bundle is None else bundle
-                values.append(AxisValue(str(label), _overrides(bundle, f"{where}.{label}", path)))
+                values.append(AxisValue(str(label), overrides_of(bundle, f"{where}.{label}", path)))
             axes.append(Axis(name, tuple(values)))
         else:
             raise ConfigError(where, "must be a list of values, {key: ..., values: [...]} or a mapping of "
@@ -329,59 +321,14 @@ def _plain_axis(name: str, key: str, values: Any, labels: Any, where: str, path:
     if not isinstance(values, list) or not values:
         raise ConfigError(f"{where}.values", f"must be a non-empty list, got {values!r}", path)
     if labels is None:
-        labels = [_label(v) for v in values]
+        labels = [label_of(v) for v in values]
     elif not isinstance(labels, list) or len(labels) != len(values):
         raise ConfigError(f"{where}.labels", f"must be a list of {len(values)} labels, one per value", path)
     labels = [str(label) for label in labels]
     if len(set(labels)) != len(labels):
         raise ConfigError(where, f"labels must be distinct, got {labels}", path)
-    values = [_resolve_path(key, v, path.parent) for v in values]
+    values = [resolve_path(key, v, path.parent) for v in values]
     return Axis(name, tuple(AxisValue(lab, {key: v}) for lab, v in zip(labels, values)), key)
-
-
-def _label(value: Any) -> str:
-    if isinstance(value, bool):
-        return "on" if value else "off"
-    if isinstance(value, float):
-        return f"{value:g}"
-    if isinstance(value, (list, dict)):
-        return json.dumps(value, separators=(",", ":"))
-    return str(value)
-
-
-def _overrides(data: Any, where: str, path: Path) -> dict[str, Any]:
-    if not isinstance(data, Mapping):
-        raise ConfigError(where, f"must be a mapping of dotted config keys to values, got {data!r}", path)
-    out = {}
-    for key, value in data.items():
-        key = str(key)
-        check_override_key(key, f"{where}.{key}", path)
-        out[key] = _resolve_path(key, value, path.parent)
-    return out
-
-
-def _resolve_path(key: str, value: Any, base: Path) -> Any:
-    """A relative ``robot.urdf`` in a spec is relative to the spec (when the file is there)."""
-    if key == "robot.urdf" and isinstance(value, str) and not Path(value).is_absolute():
-        candidate = (base / value).resolve()
-        if candidate.is_file():
-            return str(candidate)
-    return value
-
-
-_KEYS: list[str] | None = None
-
-
-def check_override_key(key: str, where: str, file: str | Path | None) -> None:
-    """Raise a :class:`ConfigError` (with a suggestion) unless ``key`` names a config key or section."""
-    global _KEYS
-    if _KEYS is None:
-        _KEYS = [row[0] for row in describe_keys()]
-    if any(k == key or k.startswith(key + ".") for k in _KEYS):
-        return
-    hint = difflib.get_close_matches(key, _KEYS, n=1)
-    raise ConfigError(where, f"{key!r} is not a config key" + (f"; did you mean {hint[0]!r}?" if hint
-                      else " (fps-qp config-keys lists them)"), file)
 
 
 def _selection(data: Any, where: str, axes: tuple[Axis, ...], path: Path) -> dict[str, tuple[str, ...]]:
@@ -396,7 +343,7 @@ def _selection(data: Any, where: str, axes: tuple[Axis, ...], path: Path) -> dic
             raise ConfigError(f"{where}.{name}", "unknown axis" + (f"; did you mean {hint[0]!r}?" if hint
                               else f"; axes: {', '.join(by_name)}"), path)
         labels = labels if isinstance(labels, list) else [labels]
-        labels = tuple(_label(v) for v in labels)
+        labels = tuple(label_of(v) for v in labels)
         for label in labels:
             if label not in by_name[name].labels:
                 raise ConfigError(f"{where}.{name}", f"{label!r} is not a value of axis {name!r} "
@@ -409,11 +356,11 @@ def _control(data: Any, index: int, axes: tuple[Axis, ...], path: Path) -> Contr
     where = f"controls[{index}]"
     if not isinstance(data, Mapping):
         raise ConfigError(where, "must be a mapping with name (and optionally from, set)", path)
-    _unknown(data, _CONTROL_KEYS, where, path)
-    name = _string(data.get("name", "const"), f"{where}.name", path)
+    check_known(data, _CONTROL_KEYS, where, path)
+    name = as_string(data.get("name", "const"), f"{where}.name", path)
     match = _selection(data["from"], f"{where}.from", axes, path) if data.get("from") else {}
     overrides = {"controller.method": "wln"}
-    overrides.update(_overrides(data.get("set") or {}, f"{where}.set", path))
+    overrides.update(overrides_of(data.get("set") or {}, f"{where}.set", path))
     return ControlSpec(name, match, overrides)
 
 
@@ -421,7 +368,7 @@ def _table(data: Any, index: int, axes: tuple[Axis, ...], path: Path) -> TableSp
     where = f"tables[{index}]"
     if not isinstance(data, Mapping):
         raise ConfigError(where, "must be a mapping with rows and columns", path)
-    _unknown(data, _TABLE_KEYS, where, path)
+    check_known(data, _TABLE_KEYS, where, path)
     names = [a.name for a in axes]
     if "rows" not in data:
         raise ConfigError(f"{where}.rows", "missing: name an axis", path)
@@ -442,13 +389,13 @@ def _table(data: Any, index: int, axes: tuple[Axis, ...], path: Path) -> TableSp
             raise ConfigError(f"{where}.metrics", f"unknown metric {m!r}; valid: {', '.join(METRICS)}", path)
     baseline = data.get("baseline")
     if baseline is not None:
-        baseline = _label(baseline)
+        baseline = label_of(baseline)
         rows_axis = next(a for a in axes if a.name == data["rows"])
         if baseline not in rows_axis.labels:
             raise ConfigError(f"{where}.baseline", f"{baseline!r} is not a value of axis {rows_axis.name!r} "
                               f"({', '.join(rows_axis.labels)})", path)
     where_sel = _selection(data["where"], f"{where}.where", axes, path) if data.get("where") else {}
-    title = _string(data.get("title", path.stem), f"{where}.title", path)
+    title = as_string(data.get("title", path.stem), f"{where}.title", path)
     columns = None if data.get("columns") is None else str(data["columns"])
     return TableSpec(title, str(data["rows"]), columns, where_sel, tuple(metrics), baseline)
 
@@ -461,54 +408,3 @@ def _reference(data: Any, axes: tuple[Axis, ...], path: Path) -> ReferenceSpec |
         raise ConfigError("reference", "must name one axis and one of its values ({solver: daqp})", path)
     (axis, (label,)), = sel.items()
     return ReferenceSpec(axis, label)
-
-
-# -- scalar checks ------------------------------------------------------------------------
-
-def _unknown(data: Mapping, allowed: tuple[str, ...], prefix: str, path: Path) -> None:
-    for key in data:
-        if key not in allowed:
-            hint = difflib.get_close_matches(str(key), allowed, n=1)
-            dotted = f"{prefix}.{key}" if prefix else str(key)
-            raise ConfigError(dotted, "unknown key" + (f"; did you mean {hint[0]!r}?" if hint
-                              else f"; valid keys: {', '.join(allowed)}"), path)
-
-
-def _string(value: Any, key: str, path: Path) -> str:
-    if not isinstance(value, str):
-        raise ConfigError(key, f"must be a string, got {value!r}", path)
-    return value
-
-
-def _list(value: Any, key: str, path: Path) -> list:
-    if not isinstance(value, list):
-        raise ConfigError(key, f"must be a list, got {type(value).__name__} {value!r}", path)
-    return value
-
-
-def _boolean(value: Any, key: str, path: Path) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(key, f"must be true or false, got {value!r}", path)
-    return value
-
-
-def _integer(value: Any, key: str, path: Path, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(key, f"must be an integer, got {value!r}", path)
-    if value < lo:
-        raise ConfigError(key, f"must be >= {lo}, got {value}", path)
-    return value
-
-
-def _number(value: Any, key: str, path: Path, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(key, f"must be a finite number, got {value!r}", path)
-    if value < 0 or (positive and value == 0):
-        raise ConfigError(key, f"must be {'>' if positive else '>='} 0, got {value:g}", path)
-    return float(value)
-
-
-def _choice(value: Any, key: str, choices: tuple[str, ...], path: Path) -> str:
-    if value not in choices:
-        raise ConfigError(key, f"must be one of {', '.join(choices)}, got {value!r}", path)
-    return value

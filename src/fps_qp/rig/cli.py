@@ -27,11 +27,16 @@ from fps_qp.rig.virtual import VirtualRig
 __all__ = ["add_subcommands", "cmd_play", "cmd_scan", "cmd_set_id", "cmd_virtual_rig"]
 
 
-def _baud(text: str) -> int:
+def _integer(text: str, what: str) -> int:
+    """``text`` as an int, else the argparse error ``not an <what>: 'text'``."""
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer bit rate: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not an {what}: {text!r}") from None
+
+
+def _baud(text: str) -> int:
+    value = _integer(text, "integer bit rate")
     if baud_register_value(value) is None:
         raise argparse.ArgumentTypeError(
             f"{value} is not an AX-12 rate; common: {', '.join(map(str, AX12_BAUD_RATES))}")
@@ -39,20 +44,14 @@ def _baud(text: str) -> int:
 
 
 def _servo_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer ID: {text!r}") from None
+    value = _integer(text, "integer ID")
     if not 0 <= value <= MAX_SERVO_ID:
         raise argparse.ArgumentTypeError(f"ID must be 0..{MAX_SERVO_ID}, got {value}")
     return value
 
 
 def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    value = _integer(text, "integer")
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value

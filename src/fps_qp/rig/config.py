@@ -201,7 +201,14 @@ def rig_config_from_mapping(
     for key in data:
         if key not in _KEYS:
             raise check.fail(str(key), f"unknown key; valid keys: {', '.join(_KEYS)}")
+    # In the order of rig.yaml, so that the first bad key is the one reported.
+    fields = {**_bus(check, data), **_joints(check, data), **_motion(check, data),
+              **_servo_settings(check, data)}
+    return RigConfig(**fields, source=src)
 
+
+def _bus(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
+    """``port`` and ``baud_rate`` (an AX-12 rate)."""
     port = data.get("port")
     if port is not None and (not isinstance(port, str) or not port):
         raise check.fail("port", f"must be a device path string, got {port!r}")
@@ -213,7 +220,12 @@ def rig_config_from_mapping(
             f"{baud} bit/s is not an AX-12 rate (2000000/(n+1), n = 1..254, within 3 %); "
             f"common: {', '.join(map(str, AX12_BAUD_RATES))}",
         )
+    return {"port": port, "baud_rate": baud}
 
+
+def _joints(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
+    """``ids`` (their count is the joints'), then per joint ``signs``, ``offsets_deg`` [-> rad]
+    and ``joint_limits_deg`` [-> rad]."""
     raw_ids = check.sequence("ids", data.get("ids", [1, 2, 3, 4, 5]), None)
     if not raw_ids:
         raise check.fail("ids", "must list at least one servo ID")
@@ -238,13 +250,21 @@ def rig_config_from_mapping(
         )
 
     limits = _joint_limits(check, data.get("joint_limits_deg", 100.0), n)
+    return {"ids": ids, "signs": signs, "offsets": offsets, "joint_limits": limits}
 
+
+def _motion(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
+    """``speed_limit_rad_s`` [rad/s] and ``rate_hz`` [Hz]."""
     speed = check.number(
         "speed_limit_rad_s", data.get("speed_limit_rad_s", DEFAULT_SPEED_LIMIT_RAD_S),
         0.0, round(MAX_SPEED_RAD_S, 3), open_lo=True,
     )
     rate = check.number("rate_hz", data.get("rate_hz", 50.0), 0.0, 1000.0, open_lo=True)
+    return {"speed_limit": speed, "rate_hz": rate}
 
+
+def _servo_settings(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
+    """``return_delay_us`` [us, even], ``read_every``, ``on_stop``, ``retries``, ``timeout_s`` [s]."""
     delay = data.get("return_delay_us")
     if delay is not None:
         delay = check.integer("return_delay_us", delay, 0, 508)
@@ -257,23 +277,8 @@ def rig_config_from_mapping(
         raise check.fail("on_stop", f"must be 'hold' or 'torque_off', got {on_stop!r}")
     retries = check.integer("retries", data.get("retries", 3), 0, 100)
     timeout = check.number("timeout_s", data.get("timeout_s", 0.05), 0.0, 10.0, open_lo=True)
-
-    return RigConfig(
-        port=port,
-        baud_rate=baud,
-        ids=ids,
-        signs=signs,
-        offsets=offsets,
-        joint_limits=limits,
-        speed_limit=speed,
-        rate_hz=rate,
-        return_delay_us=delay,
-        read_every=read_every,
-        on_stop=on_stop,
-        retries=retries,
-        timeout_s=timeout,
-        source=src,
-    )
+    return {"return_delay_us": delay, "read_every": read_every, "on_stop": on_stop, "retries": retries,
+            "timeout_s": timeout}
 
 
 def _joint_limits(check: _Checker, value: Any, n: int) -> tuple[tuple[float, float], ...]:

@@ -41,21 +41,12 @@ from dataclasses import dataclass, field
 
 from fps_qp.errors import ServoErrorBits
 from fps_qp.rig.config import baud_register_value
-from fps_qp.rig.protocol import (
-    BROADCAST_ID,
-    MAX_SERVO_ID,
-    Frame,
-    Instruction,
-    Register,
-    StreamParser,
-    status_packet,
-)
-from fps_qp.rig.units import SPEED_TICK_MAX, SPEED_TICK_RAD_S, TICK_CENTRE, TICK_MAX, TICK_RAD
+from fps_qp.rig.protocol import MAX_SERVO_ID, Frame, Register, StreamParser
+from fps_qp.rig.servo_model import VirtualServo, execute, factory_table
+from fps_qp.rig.units import TICK_CENTRE
 
 __all__ = ["VirtualRig", "VirtualServo", "Reply", "host_baud_rate"]
 
-TABLE_SIZE = 50
-_READ_ONLY = {0, 1, 2, *range(36, 47)}
 _TCGETS2 = 0x802C542A  # Linux x86/arm: _IOR('T', 0x2A, struct termios2)
 
 
@@ -77,87 +68,6 @@ def host_baud_rate(fd: int) -> int | None:
         if name.startswith("B") and name[1:].isdigit() and getattr(termios, name) == code:
             return int(name[1:])
     return None
-
-
-def _factory_table(servo_id: int, baud_rate: int, ticks: int) -> bytearray:
-    table = bytearray(TABLE_SIZE)
-    table[0:2] = (12).to_bytes(2, "little")  # model number: AX-12
-    table[2] = 24  # firmware version
-    table[Register.ID] = servo_id
-    table[Register.BAUD_RATE] = baud_register_value(baud_rate) or 1
-    table[Register.RETURN_DELAY_TIME] = 250  # 500 us, the factory value
-    table[6:8] = (0).to_bytes(2, "little")
-    table[8:10] = (TICK_MAX).to_bytes(2, "little")
-    table[11] = 70  # temperature limit [deg C]
-    table[12] = 60  # lowest voltage [0.1 V]
-    table[13] = 140  # highest voltage [0.1 V]
-    table[14:16] = (1023).to_bytes(2, "little")  # max torque
-    table[Register.STATUS_RETURN_LEVEL] = 2
-    table[17] = 36  # alarm LED: overheating | overload
-    table[Register.ALARM_SHUTDOWN] = 36
-    table[26] = table[27] = 1  # compliance margins
-    table[28] = table[29] = 32  # compliance slopes
-    table[30:32] = ticks.to_bytes(2, "little")
-    table[34:36] = (1023).to_bytes(2, "little")
-    table[36:38] = ticks.to_bytes(2, "little")
-    table[Register.PRESENT_VOLTAGE] = 120
-    table[Register.PRESENT_TEMPERATURE] = 32
-    table[48:50] = (32).to_bytes(2, "little")
-    return table
-
-
-@dataclass
-class VirtualServo:
-    """One simulated AX-12.
-
-    Attributes:
-        table: The control table (50 bytes).
-        position: Continuous position [ticks].
-        updated: Clock time of ``position`` [s].
-        latched_error: Error bits reported in every status (set by an injected fault).
-        pending: A REG_WRITE waiting for ACTION, as (address, data).
-    """
-
-    table: bytearray
-    position: float
-    updated: float
-    latched_error: ServoErrorBits = ServoErrorBits(0)
-    pending: tuple[int, bytes] | None = None
-
-    @property
-    def servo_id(self) -> int:
-        """Current ID (the ID register)."""
-        return self.table[Register.ID]
-
-    def word(self, address: int) -> int:
-        """Two-byte register value."""
-        return int.from_bytes(self.table[address:address + 2], "little")
-
-    @property
-    def baud_rate(self) -> float:
-        """The rate set by the baud register [bit/s]."""
-        return 2_000_000 / (self.table[Register.BAUD_RATE] + 1)
-
-    def advance(self, now: float) -> None:
-        """Move toward the goal at the moving speed up to time ``now`` [s]."""
-        dt = max(0.0, now - self.updated)
-        self.updated = now
-        goal = float(self.word(Register.GOAL_POSITION))
-        speed_reg = self.word(Register.MOVING_SPEED) or SPEED_TICK_MAX
-        if self.table[Register.TORQUE_ENABLE]:
-            step = speed_reg * SPEED_TICK_RAD_S / TICK_RAD * dt
-            gap = goal - self.position
-            if abs(gap) <= step:
-                self.position = goal
-            else:
-                self.position += step if gap > 0 else -step
-            moving = abs(goal - self.position) > 0.5
-        else:
-            moving = False
-        tick = int(min(TICK_MAX, max(0, round(self.position))))
-        self.table[36:38] = tick.to_bytes(2, "little")
-        self.table[38:40] = (speed_reg if moving else 0).to_bytes(2, "little")
-        self.table[Register.MOVING] = int(moving)
 
 
 @dataclass(frozen=True)
@@ -237,7 +147,7 @@ class VirtualRig:
                 ticks = int(initial_ticks.get(servo_id, TICK_CENTRE))
             else:
                 ticks = int(initial_ticks)
-            table = _factory_table(servo_id, baud_rate, ticks)
+            table = factory_table(servo_id, baud_rate, ticks)
             self._servos.append(VirtualServo(table, float(ticks), now))
         if overload_id is None and chain:
             overload_id = chain[0]
@@ -410,7 +320,7 @@ class VirtualRig:
                     faults.log.append(f"overload on servo {faults.overload_id} at packet {index}")
             hearing = [s for s in self._servos
                        if baud is None or abs(baud - s.baud_rate) / s.baud_rate <= 0.03]
-            replies = self._execute(frame, hearing)
+            replies = execute(frame, hearing)
             out: list[bytes] = []
             kept: list[tuple[VirtualServo, bytes]] = []
             for servo, packet in replies:
@@ -435,103 +345,3 @@ class VirtualRig:
                 if delay > 0:
                     time.sleep(delay)  # held under the lock: the bus is busy meanwhile
             return out
-
-    def _execute(
-        self, frame: Frame, hearing: list[VirtualServo]
-    ) -> list[tuple[VirtualServo, bytes]]:
-        """Run one packet on the servos that hear it; return (servo, status) to send."""
-        broadcast = frame.servo_id == BROADCAST_ID
-        targets = hearing if broadcast else [s for s in hearing if s.servo_id == frame.servo_id]
-        if not targets:
-            return []
-        if not frame.checksum_ok:
-            if broadcast:
-                return []
-            servo = targets[0]
-            return [(servo, self._status(servo, ServoErrorBits.CHECKSUM))]
-        code, params = frame.code, frame.params
-        if code == Instruction.SYNC_WRITE:
-            if broadcast:
-                self._sync_write(params, targets)
-            return []
-        replies: list[tuple[VirtualServo, bytes]] = []
-        for servo in targets:
-            error, data, level = self._instruction(servo, code, params)
-            if broadcast:
-                continue
-            status_level = servo.table[Register.STATUS_RETURN_LEVEL]
-            if status_level >= level:
-                replies.append((servo, self._status(servo, error, data)))
-        return replies
-
-    def _status(self, servo: VirtualServo, error: ServoErrorBits, data: bytes = b"") -> bytes:
-        return status_packet(servo.servo_id, int(error | servo.latched_error), data)
-
-    def _instruction(
-        self, servo: VirtualServo, code: int, params: bytes
-    ) -> tuple[ServoErrorBits, bytes, int]:
-        """Execute on one servo. Returns (error bits, reply data, status level needed)."""
-        ok = ServoErrorBits(0)
-        if code == Instruction.PING:
-            return ok, b"", 0
-        if code == Instruction.READ:
-            if len(params) != 2:
-                return ServoErrorBits.INSTRUCTION, b"", 1
-            address, length = params
-            if address + length > TABLE_SIZE:
-                return ServoErrorBits.RANGE, b"", 1
-            return ok, bytes(servo.table[address:address + length]), 1
-        if code in (Instruction.WRITE, Instruction.REG_WRITE):
-            if len(params) < 2:
-                return ServoErrorBits.INSTRUCTION, b"", 2
-            address, data = params[0], bytes(params[1:])
-            if code == Instruction.REG_WRITE:
-                servo.pending = (address, data)
-                servo.table[44] = 1
-                return ok, b"", 2
-            return self._write(servo, address, data), b"", 2
-        if code == Instruction.ACTION:
-            if servo.pending is not None:
-                address, data = servo.pending
-                servo.pending = None
-                servo.table[44] = 0
-                self._write(servo, address, data)
-            return ok, b"", 2
-        if code == Instruction.RESET:
-            servo.table[:] = _factory_table(1, 1_000_000, int(round(servo.position)))
-            return ok, b"", 2
-        return ServoErrorBits.INSTRUCTION, b"", 2
-
-    def _write(self, servo: VirtualServo, address: int, data: bytes) -> ServoErrorBits:
-        end = address + len(data)
-        if end > TABLE_SIZE or any(a in _READ_ONLY for a in range(address, end)):
-            return ServoErrorBits.RANGE
-        new = bytearray(servo.table)
-        new[address:end] = data
-        words = {Register.GOAL_POSITION: TICK_MAX, Register.MOVING_SPEED: SPEED_TICK_MAX,
-                 Register.TORQUE_LIMIT: 1023, Register.CW_ANGLE_LIMIT: TICK_MAX,
-                 Register.CCW_ANGLE_LIMIT: TICK_MAX}
-        for reg, top in words.items():
-            if int.from_bytes(new[reg:reg + 2], "little") > top:
-                return ServoErrorBits.RANGE
-        if new[Register.ID] > MAX_SERVO_ID or new[Register.TORQUE_ENABLE] > 1:
-            return ServoErrorBits.RANGE
-        if new[Register.BAUD_RATE] == 0 or new[Register.STATUS_RETURN_LEVEL] > 2:
-            return ServoErrorBits.RANGE
-        if new[Register.TORQUE_ENABLE] and servo.latched_error & ServoErrorBits.OVERLOAD:
-            new[Register.TORQUE_ENABLE] = 0  # stays off until the overload is cleared
-        servo.table[:] = new
-        return ServoErrorBits(0)
-
-    def _sync_write(self, params: bytes, servos: list[VirtualServo]) -> None:
-        if len(params) < 2:
-            return
-        address, length = params[0], params[1]
-        body = params[2:]
-        if length == 0 or len(body) % (length + 1):
-            return
-        by_id = {s.servo_id: s for s in servos}
-        for i in range(0, len(body), length + 1):
-            servo = by_id.get(body[i])
-            if servo is not None:
-                self._write(servo, address, bytes(body[i + 1:i + 1 + length]))

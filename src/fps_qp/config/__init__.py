@@ -1,0 +1,28 @@
+"""Experiment configs: YAML -> frozen dataclasses, every value checked before anything runs.
+
+The keys, their units and defaults are documented in ``experiments/README.md`` (generated
+from the field metadata here by ``fps-qp config-keys``). SI units throughout: metres,
+radians, seconds; degrees only where a key ends in ``_deg``.
+
+Weights that multiply a squared length (``weights.primary``, ``weights.obstacle``) are in
+1/m^2: the paper's 0.1 and 20 "per mm^2" become 1e5 and 2e7.
+
+One module per concern: :mod:`.schema` (the sections as dataclasses, each key's unit,
+range and documentation), :mod:`.validation` (plain data -> :class:`Config`),
+:mod:`.loading` (YAML files and ``--set`` overrides), :mod:`.keys` (the key table).
+"""
+
+from .keys import describe_keys
+from .loading import apply_overrides, load_config, parse_overrides, parse_yaml, yaml_load
+from .schema import (COLLISION_MODELS, FPS_TASKS, MAX_LENGTH_M, MAX_LINKS, ROBOT_SOURCES,
+                     TASK_CHOICES, Config, ControllerConfig, GradientConfig, ObstacleConfig,
+                     PlanarChainConfig, RobotConfig, SceneConfig, WeightsConfig, config_to_dict)
+from .validation import config_from_dict
+
+__all__ = [
+    "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
+    "ControllerConfig", "WeightsConfig", "GradientConfig",
+    "MAX_LINKS", "FPS_TASKS", "MAX_LENGTH_M", "ROBOT_SOURCES", "COLLISION_MODELS", "TASK_CHOICES",
+    "load_config", "config_from_dict", "config_to_dict", "parse_overrides", "apply_overrides",
+    "yaml_load", "parse_yaml", "describe_keys",
+]

@@ -1,0 +1,221 @@
+"""The schema of a config: its sections as frozen dataclasses.
+
+Every key carries its documentation, unit and range in its field's metadata (``_f``); the
+sections whose dataclasses live with their subsystem (``planner``, ``fps``) get theirs from
+:data:`FOREIGN_META`. :mod:`.validation` checks values against them, :mod:`.keys` prints them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from ..methods.registry import method_names
+from ..methods.solvers import CLOSED_FORM
+from ..planning.settings import ALGORITHMS, PlannerSettings
+from ..scene import SHAPES
+from ..scheduling.fps import DIRECTIONS, FUNCTIONS, FpsSettings
+from ..task_space import TASKS
+
+__all__ = [
+    "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
+    "ControllerConfig", "WeightsConfig", "GradientConfig", "SECTIONS", "FOREIGN_META",
+    "MAX_LINKS", "FPS_TASKS", "MAX_LENGTH_M", "ROBOT_SOURCES", "COLLISION_MODELS",
+    "TASK_CHOICES", "config_to_dict",
+]
+
+MAX_LINKS = 100
+"""Upper bound of ``robot.planar_chain.links`` (and of a URDF's joints): building the model
+grows much faster than linearly in the joint count (300 links take ~2 GB)."""
+FPS_TASKS = ("primary", "obstacle", "joint_limit", "damping")
+MAX_LENGTH_M = 1e3
+"""Largest magnitude a length key (unit m) accepts: a bound on nonsense, far above any arm,
+that keeps squares and grids of lengths finite."""
+
+
+def _meta(doc: str, unit: str = "", lo: float | None = None, hi: float | None = None,
+          lo_open: bool = False, choices: tuple | Callable[[], list[str]] | None = None,
+          length: int | None = None) -> dict:
+    """A key's documentation and checks: unit, range (``lo_open``: ``lo`` excluded), choices (a tuple,
+    or a function that lists them when the key is checked), length."""
+    return {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open,
+            "choices": choices, "length": length}
+
+
+def _f(default: Any, *args: Any, **kw: Any) -> Any:
+    """A dataclass field with its default and :func:`_meta`."""
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata=_meta(*args, **kw))
+    return field(default=default, metadata=_meta(*args, **kw))
+
+
+@dataclass(frozen=True)
+class PlanarChainConfig:
+    links: int = _f(5, "number of links (= revolute joints)", lo=1, hi=MAX_LINKS)
+    link_length: float = _f(0.067, "length of every link", "m", lo=0, lo_open=True)
+    joint_limit_deg: float = _f(100.0, "symmetric joint limit", "deg", lo=0, hi=180, lo_open=True)
+
+
+ROBOT_SOURCES = ("planar_chain", "urdf", "example_robot_data")
+COLLISION_MODELS = ("capsules", "urdf")
+TASK_CHOICES = ("auto", *TASKS)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    planar_chain: PlanarChainConfig | None = _f(None, "a generated planar chain (exactly one of planar_chain, urdf, example_robot_data)")
+    urdf: str | None = _f(None, "URDF file, relative to the config file (or a bundled name such as planar_5link.urdf)")
+    example_robot_data: str | None = _f(None, "an arm of example-robot-data by name: panda, ur5, kinova... (list in experiments/README.md)")
+    initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default all zeros (clipped into the limits)", "deg")
+    end_effector: str | None = _f(None, "end-effector frame name; default tip (planar_chain, urdf) or the arm's tool frame (example_robot_data)")
+    locked_joints: dict[str, float] | None = _f(None, "values of the joints off the chain to the end-effector, in their URDF units (rad or m); default Pinocchio's neutral")
+    link_radii: tuple[float, ...] | None = _f(None, "capsule radius of each link, or one value for all; default 0 (the segment, the paper's model)", "m")
+    collision: str = _f("capsules", "link-obstacle distances: capsules around the links, or urdf (the URDF's collision geometry, exact, through coal)",
+                        choices=COLLISION_MODELS)
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    center: tuple[float, ...] = _f((0.0, 0.0), "centre: (x, y) of a cylinder's axis, (x, y, z) of a sphere", "m")
+    radius: float = _f(0.012, "radius", "m", lo=0, lo_open=True)
+    shape: str = _f("cylinder", "cylinder (vertical, infinite height: the paper's) or sphere", choices=SHAPES)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    goal: tuple[float, ...] = _f((0.002, 0.140), "end-effector goal: (x, y) for a planar task, (x, y, z) in 3-D", "m")
+    goal_orientation: tuple[float, ...] | None = _f(None, "pose task: goal orientation as a quaternion (x, y, z, w); default the start orientation", length=4)
+    obstacles: tuple[ObstacleConfig, ...] = _f((), "obstacles: vertical cylinders and spheres")
+    obstacle_influence: float = _f(0.02, "d0 of the obstacle task, from the obstacle surface", "m", lo=0)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    method: str = _f("fps", "IK method: fps, wln, ggpm, clik, or a name registered with fps_qp.register_method",
+                     choices=method_names)
+    task: str = _f("auto", "what the end-effector task controls: planar (x, y), position (x, y, z), pose (position and orientation); auto: planar for a planar arm, else position",
+                   choices=TASK_CHOICES)
+    orientation_tolerance_deg: float = _f(2.0, "pose task: a waypoint is reached within this rotation angle (and the position tolerance)", "deg", lo=0, lo_open=True)
+    max_tip_angular_speed: float = _f(1.0, "pose task: clip of the commanded angular velocity", "rad/s", lo=0, lo_open=True)
+    solver: str = _f(CLOSED_FORM, "closed-form (Eq. 22) or a qpsolvers backend name (Eq. 19 as a QP)")
+    tolerance: float = _f(0.005, "a waypoint is reached within this distance", "m", lo=0, lo_open=True)
+    max_iterations: int = _f(200_000, "iteration budget of the whole run", lo=1)
+    max_wall_time_s: float = _f(600.0, "wall-time budget of the IK loop", "s", lo=0, lo_open=True)
+    stall_iterations: int = _f(5000, "fail (budget) after this many iterations without getting closer to the waypoint; 0 = never", lo=0)
+    dt: float = _f(0.01, "integration step", "s", lo=0, lo_open=True)
+    gain: float = _f(10.0, "K of the common rule xdot = K (x_d - x); 10 as CLIK's K_P", "1/s", lo=0, lo_open=True)
+    max_tip_speed: float = _f(0.5, "clip of the commanded end-effector speed", "m/s", lo=0, lo_open=True)
+    path_speed: float = _f(0.05, "CLIK's feed-forward speed along the path", "m/s", lo=0)
+    hard_joint_limits: bool = _f(False, "QP only: box bounds keep every joint inside its limits")
+    max_joint_speed: float | None = _f(None, "QP only: joint speed bound (AX-12: about 6)", "rad/s", lo=0, lo_open=True)
+    obstacle_dampers: bool = _f(False, "QP only: velocity-damper inequalities keep clearance >= safety_distance")
+    damper_gain: float = _f(0.5, "xi of the velocity damper", lo=0, hi=1, lo_open=True)
+    safety_distance: float = _f(0.002, "d_s of the velocity damper, from the obstacle surface", "m", lo=0)
+    damper_influence: float = _f(0.03, "a pair gets a damper row below this clearance", "m", lo=0, lo_open=True)
+    self_collision: bool = _f(True, "fail when two non-adjacent links cross")
+
+
+@dataclass(frozen=True)
+class WeightsConfig:
+    primary: float = _f(1.0e5, "W of the end-effector task (paper: 0.1 per mm^2)", "1/m^2", lo=0)
+    obstacle: float = _f(2.0e7, "Wc of the obstacle task (paper: 20 per mm^2)", "1/m^2", lo=0)
+    joint_limit: float = _f(50.0, "W_W, peak of the joint-limit weight Eq. (10)", "1/rad^2", lo=0)
+    damping: float = _f(50.0, "Ws, singularity damping Eq. (8)", "1/rad^2", lo=0)
+    task_axes: tuple[float, ...] | None = _f(None, "per-axis factors of W, one per task row (x, y[, z][, rx, ry, rz]); default all 1")
+    joint_limit_margin_deg: float = _f(10.0, "rho of Eq. (10): width of the ramp inside each limit", "deg",
+                                       lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class GradientConfig:
+    alpha: float = _f(1.0, "step along -grad z (GGPM, CLIK)", lo=0)
+    damping: float | None = _f(None, "rho of the damped pseudo-inverse; default sqrt(weights.damping / weights.primary), the WLN damping", "m", lo=0)
+    kp: float = _f(10.0, "K_P of CLIK (Eq. 26)", "1/s", lo=0)
+    joint_limit_gain: float = _f(1.0, "k_l of the joint-limit potential", lo=0)
+    obstacle_gain: float = _f(1.0e-5, "eta of the obstacle potential eta (1/c - 1/d0)^2", "m^2", lo=0)
+    singularity_gain: float = _f(1.0, "k_s of the manipulability term -k_s sqrt(det(J J^T))", "1/m^2", lo=0)
+
+
+@dataclass(frozen=True)
+class Config:
+    """A fully resolved experiment.
+
+    Attributes:
+        source: The file it came from ("" when built in code); relative paths resolve against it.
+    """
+
+    robot: RobotConfig = field(default_factory=lambda: RobotConfig(planar_chain=PlanarChainConfig()))
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    weights: WeightsConfig = field(default_factory=WeightsConfig)
+    fps: FpsSettings = field(default_factory=FpsSettings)
+    gradient: GradientConfig = field(default_factory=GradientConfig)
+    source: str = ""
+
+    @property
+    def name(self) -> str:
+        return Path(self.source).stem if self.source else "run"
+
+    def replace(self, overrides: Mapping[str, Any] | list[str]) -> "Config":
+        """A copy with dotted-key overrides applied and validated again."""
+        # The loaders build Configs, so they are imported when used, not by the schema.
+        from .loading import apply_overrides
+        from .validation import config_from_dict
+
+        data = config_to_dict(self)
+        apply_overrides(data, overrides, self.source or None)
+        return config_from_dict(data, self.source or None)
+
+
+SECTIONS = {"robot": RobotConfig, "scene": SceneConfig, "planner": PlannerSettings,
+            "controller": ControllerConfig, "weights": WeightsConfig, "fps": FpsSettings,
+            "gradient": GradientConfig}
+
+
+# Ranges of the sections whose dataclasses live elsewhere (they check themselves in
+# __post_init__ with a ValueError; checking here first names the full dotted key).
+FOREIGN_META: dict[type, dict[str, dict]] = {
+    PlannerSettings: {
+        "algorithm": _meta("", choices=ALGORITHMS),
+        "resolution": _meta("", "m", lo=0, lo_open=True),
+        "attractive_gain": _meta("", lo=0),
+        "repulsive_gain": _meta("", lo=0),
+        "influence": _meta("", "m", lo=0, lo_open=True),
+        "clearance": _meta("", "m", lo=0),
+        "potential_weight": _meta("", lo=0),
+        "max_reach": _meta("", "m", lo=0, lo_open=True),
+        "min_reach": _meta("", "m", lo=0),
+        "waypoint_spacing": _meta("", "m", lo=0, lo_open=True),
+        "workspace": _meta("", "m"),
+    },
+    FpsSettings: {
+        "max_count": _meta("", lo=1),
+        "min_count": _meta("", lo=0),
+        "function": _meta("", choices=FUNCTIONS),
+        "step": _meta("", lo=0, lo_open=True),
+        "scale_min": _meta("", lo=0, hi=1, lo_open=True),
+        "scale_max": _meta("", lo=1),
+        "when_slow": _meta("", choices=DIRECTIONS),
+    },
+}
+
+
+def config_to_dict(config: Config) -> dict:
+    """The config as plain data (lists, dicts, numbers), as written to ``result.json``."""
+    def plain(obj: Any) -> Any:
+        if dataclasses.is_dataclass(obj):
+            return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        if isinstance(obj, (list, tuple)):
+            return [plain(v) for v in obj]
+        return obj
+    data = plain(config)
+    data.pop("source", None)
+    if data["robot"]["planar_chain"] is None:
+        data["robot"].pop("planar_chain")
+    for key in ("urdf", "example_robot_data"):
+        if data["robot"][key] is None:
+            data["robot"].pop(key)
+    return data
