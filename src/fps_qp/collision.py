@@ -4,8 +4,8 @@ The default obstacle task (:mod:`fps_qp.geometry`) sees each link as the segment
 consecutive joint origins. This module measures instead the distance between the URDF's
 ``<collision>`` shapes (meshes or primitives) and the obstacles with Pinocchio's geometry
 model and coal (the library formerly called hpp-fcl), and returns the same
-:class:`~fps_qp.geometry.ObstaclePairs` contract, so that ``pairs.rows(state, (0, 1, 2))``
-gives the obstacle rows of the IK:
+:class:`~fps_qp.geometry.ObstaclePairs` contract, so that ``pairs.rows(state)`` gives the
+obstacle rows of the IK (the same :func:`~fps_qp.geometry.rows_kernel` as for capsules):
 
 * ``link`` = the geometry's ``parentJoint - 1`` in the reduced model (link ``i`` is moved
   by joints ``0..i``, :attr:`~fps_qp.robot.KinematicState.support`);
@@ -45,8 +45,9 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import UrdfError
-from .robot import chain_lock, example_robot_data_dir
+from .example_robots import example_robot_data_dir
 from .geometry import ObstaclePairs
+from .robot import chain_lock
 from .scene import Obstacle
 
 try:  # coal is what Pinocchio's geometry module wraps; import it for the shapes.
@@ -287,8 +288,7 @@ class ExactDistances:
             data = self.data
         p = self.link.size
         if p == 0:
-            empty = np.zeros((0, 3))
-            return ObstaclePairs(self.link, self.obstacle, empty, empty, np.zeros(0))
+            return ObstaclePairs.empty()
         if kinematics_done:
             pin.updateGeometryPlacements(model, data, gm, gd)
             pin.computeDistances(gm, gd)

@@ -23,11 +23,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import compiled
+from .compiled import jit
 from .errors import UrdfError
+from .example_robots import example_robot_urdf
 from .urdf import planar_chain_urdf
 
-__all__ = ["Robot", "KinematicState", "bundled_urdf", "shifted_jacobian", "EXAMPLE_ROBOTS",
-           "example_robot_data_dir", "example_robot_urdf"]
+__all__ = ["Robot", "KinematicState", "bundled_urdf", "shifted_jacobian"]
 
 _DATA = Path(__file__).resolve().parent / "data"
 
@@ -36,70 +38,6 @@ def bundled_urdf(name: str) -> Path | None:
     """Path of a URDF shipped with fps-qp (``planar_5link.urdf``), or None."""
     path = _DATA / "urdf" / Path(name).name
     return path if path.is_file() else None
-
-
-#: Arms of example-robot-data that fps-qp loads by name: URDF (relative to its ``robots``
-#: folder) and default end-effector frame. Each is loaded and checked in the tests.
-EXAMPLE_ROBOTS: dict[str, tuple[str, str]] = {
-    "panda": ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),
-    "panda_collision": ("panda_description/urdf/panda_collision.urdf", "panda_hand_tcp"),
-    "ur3": ("ur_description/urdf/ur3_robot.urdf", "tool0"),
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
-    "ur5_limited": ("ur_description/urdf/ur5_joint_limited_robot.urdf", "tool0"),
-    "ur10": ("ur_description/urdf/ur10_robot.urdf", "tool0"),
-    "kinova": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
-    "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_eef"),
-    "z1": ("z1_description/urdf/z1.urdf", "link06"),
-    "so101": ("so_arm_description/urdf/so101.urdf", "gripper_frame_link"),
-    "double_pendulum_continuous": ("double_pendulum_description/urdf/double_pendulum_continuous.urdf", "link2"),
-}
-
-
-def example_robot_data_dir() -> Path | None:
-    """The folder that holds example-robot-data's ``robots`` (its package root), or None.
-
-    example-robot-data 6 ships its files without a Python module, under
-    ``cmeel.prefix/share/example-robot-data``; version 4 also had ``example_robot_data``
-    with ``getModelPath``. Both are found through the installed distribution's files.
-    """
-    from importlib import metadata
-
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return None
-    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
-    if (root / "robots").is_dir():
-        return root
-    for f in dist.files or ():
-        parts = Path(str(f)).parts
-        if "robots" in parts and parts[-1].endswith(".urdf"):
-            path = Path(str(dist.locate_file(f)))
-            return path.parents[len(parts) - parts.index("robots") - 1]
-    return None
-
-
-def example_robot_urdf(name: str) -> tuple[Path, str]:
-    """``(URDF path, default end-effector frame)`` of an example-robot-data arm.
-
-    Raises:
-        UrdfError: Unknown name, or example-robot-data is not installed.
-    """
-    if name not in EXAMPLE_ROBOTS:
-        import difflib
-
-        hint = difflib.get_close_matches(name, list(EXAMPLE_ROBOTS), n=1)
-        raise UrdfError(f"unknown example-robot-data arm {name!r}"
-                        + (f" (did you mean {hint[0]!r}?)" if hint else "")
-                        + f"; fps-qp knows: {', '.join(EXAMPLE_ROBOTS)}")
-    root = example_robot_data_dir()
-    if root is None:
-        raise UrdfError("example-robot-data is not installed (pip install example-robot-data)")
-    rel, frame = EXAMPLE_ROBOTS[name]
-    path = root / "robots" / rel
-    if not path.is_file():
-        raise UrdfError(f"example-robot-data at {root} has no {rel} (arm {name!r})")
-    return path, frame
 
 
 @dataclass(frozen=True)
@@ -155,42 +93,39 @@ class KinematicState:
 
 
 def _numba_jit():
-    """numba's ``njit`` with fps-qp's options, or None (not installed, or FPS_QP_NUMBA=0).
+    """TEMPORARY (remove once planning/grid3d.py decorates with :func:`fps_qp.compiled.jit`):
+    numba's ``njit`` with fps-qp's options, or None."""
+    return compiled._njit
 
-    numba is optional: every compiled kernel has a numpy path that does the same arithmetic,
-    and the tests compare both with the reference.
+
+@jit
+def _state_kernel(jw, tip, skew, offset, points, tip_jac):
+    """Joint origins and tip Jacobian of a parallel-axis chain from its world Jacobian.
+
+    ``points[k] = skew(axis) v_k + offset[k]`` (``p = omega x v + omega (omega . p)``, see
+    :meth:`Robot._detect_parallel_axes`), ``points[n] = tip``, and
+    ``tip_jac = J[:3] + J[3:] x tip`` (Eq. 17, the sums of :func:`shifted_jacobian`).
+
+    Args:
+        jw: World-frame joint Jacobian, shape (6, n).
+        tip: End-effector position [m], shape (3,).
+        skew: ``skew(axis)``, shape (3, 3).
+        offset: ``axis (axis . p_k)`` of each joint origin [m], shape (n, 3).
+        points: Out [m], shape (n+1, 3).
+        tip_jac: Out, shape (3, n).
     """
-    import os
-
-    if os.environ.get("FPS_QP_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    return numba.njit(cache=True, error_model="numpy", nogil=True)
-
-
-_jit = _numba_jit()
-#: True when :meth:`Robot.state` uses its compiled kernel.
-COMPILED = _jit is not None
-
-if COMPILED:
-    @_jit
-    def _state_kernel(jw, tip, skew, offset, points, tip_jac):
-        # points[k] = skew @ jw[:3, k] + offset[k]; tip_jac = jw[:3] + omega x tip (Eq. 17).
-        n = jw.shape[1]
-        for k in range(n):
-            vx, vy, vz = jw[0, k], jw[1, k], jw[2, k]
-            for r in range(3):
-                points[k, r] = (skew[r, 0] * vx + skew[r, 1] * vy + skew[r, 2] * vz) + offset[k, r]
-            wx, wy, wz = jw[3, k], jw[4, k], jw[5, k]
-            tip_jac[0, k] = vx + wy * tip[2] - wz * tip[1]
-            tip_jac[1, k] = vy + wz * tip[0] - wx * tip[2]
-            tip_jac[2, k] = vz + wx * tip[1] - wy * tip[0]
-        points[n, 0] = tip[0]
-        points[n, 1] = tip[1]
-        points[n, 2] = tip[2]
+    n = jw.shape[1]
+    for k in range(n):
+        vx, vy, vz = jw[0, k], jw[1, k], jw[2, k]
+        for r in range(3):
+            points[k, r] = (skew[r, 0] * vx + skew[r, 1] * vy + skew[r, 2] * vz) + offset[k, r]
+        wx, wy, wz = jw[3, k], jw[4, k], jw[5, k]
+        tip_jac[0, k] = vx + wy * tip[2] - wz * tip[1]
+        tip_jac[1, k] = vy + wz * tip[0] - wx * tip[2]
+        tip_jac[2, k] = vz + wx * tip[1] - wy * tip[0]
+    points[n, 0] = tip[0]
+    points[n, 1] = tip[1]
+    points[n, 2] = tip[2]
 
 
 def shifted_jacobian(jacobian_world: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -385,7 +320,7 @@ class Robot:
     @classmethod
     def from_example_robot_data(cls, name: str, end_effector: str | None = None,
                                 locked_q: dict[str, float] | None = None) -> "Robot":
-        """An arm of example-robot-data by name (see :data:`EXAMPLE_ROBOTS`).
+        """An arm of example-robot-data by name (see :data:`fps_qp.example_robots.EXAMPLE_ROBOTS`).
 
         Args:
             name: ``panda``, ``ur5``, ``kinova``...
@@ -409,9 +344,9 @@ class Robot:
         """Forward kinematics and all joint Jacobians at ``q`` (one Pinocchio pass).
 
         For a chain of revolute joints about one fixed axis (every planar arm) the joint
-        origins are read off the world Jacobian in one product (see
-        :meth:`_detect_parallel_axes`); otherwise, and as the reference the tests compare
-        against, :meth:`state_reference` reads them from Pinocchio's placements.
+        origins are read off the world Jacobian by one kernel (see
+        :meth:`_detect_parallel_axes`); for any other chain :meth:`state_reference` reads
+        them from Pinocchio's placements.
         """
         fast = self._parallel_axis
         if fast is None:
@@ -425,25 +360,18 @@ class Robot:
         jw = np.array(data.J, dtype=float).reshape(6, self.n)
         n = self.n
         points = np.empty((n + 1, 3))
+        tip_jac = np.empty((3, n))
         skew, offset = fast
-        if COMPILED:
-            tip_jac = np.empty((3, n))
-            _state_kernel(jw, tip, skew, offset, points, tip_jac)
-            return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
-                                  jacobian_world=jw, support=self._support, tip_rotation=rotation)
-        np.add((skew @ jw[:3]).T, offset, out=points[:n])   # p = omega x v + omega (omega . p)
-        points[n] = tip
-        tx, ty, tz = tip
-        wx, wy, wz = jw[3], jw[4], jw[5]
-        tip_jac = np.empty((3, n))   # shifted_jacobian's sums, in its order
-        tip_jac[0] = jw[0] + wy * tz - wz * ty
-        tip_jac[1] = jw[1] + wz * tx - wx * tz
-        tip_jac[2] = jw[2] + wx * ty - wy * tx
+        _state_kernel(jw, tip, skew, offset, points, tip_jac)
         return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
                               jacobian_world=jw, support=self._support, tip_rotation=rotation)
 
     def state_reference(self, q: np.ndarray) -> KinematicState:
-        """:meth:`state` read entirely from Pinocchio's placements (the reference path)."""
+        """:meth:`state` read entirely from Pinocchio's placements.
+
+        The path of every chain whose joint axes are not parallel and fixed (a Panda, a UR5),
+        and the reference the tests hold the parallel-axis kernel to.
+        """
         model, data = self.model, self.data
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics

@@ -110,7 +110,7 @@ def fd_check(arm: Arm, exact: ExactDistances, q: np.ndarray, qdot: np.ndarray,
     """
     if pairs is None:
         pairs = exact.pairs(q)
-    rows = pairs.rows(arm.robot.state(q), task_rows=(0, 1, 2))
+    rows = pairs.rows(arm.robot.state(q))
     plus, minus = exact.pairs(q + H * qdot), exact.pairs(q - H * qdot)
     fd = (plus.clearance - minus.clearance) / (2 * H)
     smooth = np.linalg.norm(plus.point - minus.point, axis=1) < 1e3 * H
@@ -299,7 +299,7 @@ def test_no_obstacles_gives_no_pairs() -> None:
     exact = arm_of("ur5").exact([])
     pairs = exact.pairs(np.zeros(6))
     assert len(pairs) == 0 and pairs.point.shape == (0, 3)
-    assert pairs.rows(arm_of("ur5").robot.state(np.zeros(6)), (0, 1, 2)).shape == (0, 6)
+    assert pairs.rows(arm_of("ur5").robot.state(np.zeros(6))).shape == (0, 6)
 
 
 def test_kinematics_done_uses_the_callers_data() -> None:
