@@ -1,7 +1,19 @@
-"""The result of one run and its files: ``result.json``, ``trajectory.csv``, ``path.csv``.
+"""The result of one run and its folder: ``result.json``, ``trajectory.csv``, ``path.csv``.
 
-This module owns the result schema. ``fps-qp run``, :func:`fps_qp.run` and the comparison
-harness all write a run through :meth:`RunResult.write`.
+This module owns the result schema and the names of the files in a run folder. ``fps-qp
+run``, :func:`fps_qp.run` and the comparison harness all write a run through
+:meth:`RunResult.write`; the figures (and anyone else) read one back through
+:func:`read_run`. It imports neither the rig (pyserial) nor matplotlib: the figures and the
+rig import the file names from here, not the reverse.
+
+A run folder:
+
+* ``result.json``: :meth:`RunResult.to_json` (schema version :data:`SCHEMA_VERSION`);
+* ``trajectory.csv``: ``iteration, t, waypoint``, one column per joint [rad], then the
+  task's stored values (``ee_x, ee_y`` planar; ``ee_z`` in 3-D; ``ee_qx..ee_qw`` for a pose);
+* ``path.csv``: the planned waypoints, the same task columns without ``ee_``;
+* ``fps_weights.csv``: ``iteration, waypoint, scale`` of each FPS weight change, for a run
+  with an FPS scheduler only.
 """
 
 from __future__ import annotations
@@ -9,24 +21,50 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .errors import FpsQpError
 from .task_space import TaskSpace
 
-__all__ = ["RunResult", "REASON_CODES", "SCHEMA_VERSION"]
+__all__ = [
+    "RunResult", "RunRecord", "read_run", "REASON_CODES", "SCHEMA_VERSION",
+    "RESULT_JSON", "TRAJECTORY_CSV", "PATH_CSV", "FPS_WEIGHTS_CSV", "RUN_FIGURES", "RUN_FIGURES_3D",
+    "RIG_LOG_CSV", "RIG_PLOT_PNG", "DERIVED_FILES",
+]
 
 SCHEMA_VERSION = 1
 REASON_CODES = ("budget", "collision", "self_collision", "non_finite", "solver_failed", "goal_unreachable",
                 "goal_in_obstacle", "start_in_collision", "planner_stalled", "no_path")
 
+RESULT_JSON = "result.json"
+TRAJECTORY_CSV = "trajectory.csv"
+PATH_CSV = "path.csv"
+FPS_WEIGHTS_CSV = "fps_weights.csv"
+#: The figures of a planar run (:func:`fps_qp.plots.plot_run`).
+RUN_FIGURES = ("potential_field.png", "arm_snapshots.png", "joint_angles.png", "tip_error.png")
+#: The figures of a 3-D run (position or pose task).
+RUN_FIGURES_3D = ("arm_3d.png", "joint_angles.png", "tip_error.png")
+#: What the rig's player writes into a run folder (:mod:`fps_qp.rig.player`).
+RIG_LOG_CSV = "rig_log.csv"
+RIG_PLOT_PNG = "rig_commanded_vs_measured.png"
+#: Files that describe a run and that a new run in the same folder removes first.
+DERIVED_FILES = tuple(dict.fromkeys((TRAJECTORY_CSV, FPS_WEIGHTS_CSV, *RUN_FIGURES, *RUN_FIGURES_3D,
+                                     RIG_LOG_CSV, RIG_PLOT_PNG)))
+
 
 @dataclass
 class RunResult:
-    """The outcome of one run, as written to ``result.json`` (plus the arrays)."""
+    """The outcome of one run, as written to ``result.json`` (plus the arrays).
+
+    ``fps_weight_changes`` is None for a run without an FPS scheduler, else the list
+    (possibly empty) of its ``(iteration, waypoint, scale)`` changes: it alone decides whether
+    ``fps_weights.csv`` and the ``"fps"`` block of ``result.json`` are written.
+    """
 
     status: str
     reason: str | None
@@ -47,7 +85,7 @@ class RunResult:
     trajectory_waypoint: np.ndarray = field(repr=False)
     path: np.ndarray = field(repr=False)
     dt: float = 0.01
-    fps_weight_changes: list[tuple[int, int, float]] = field(default_factory=list, repr=False)
+    fps_weight_changes: list[tuple[int, int, float]] | None = field(default=None, repr=False)
     iterations_per_waypoint: list[int] = field(default_factory=list, repr=False)
     task_space: str = "planar"
     final_orientation_error_rad: float | None = None
@@ -59,6 +97,7 @@ class RunResult:
     def to_json(self) -> dict[str, Any]:
         """The ``result.json`` document (schema version 1): finite numbers or null only."""
         per_wp = np.asarray(self.iterations_per_waypoint, dtype=float)
+        changes = self.fps_weight_changes
         doc = {
             "schema_version": SCHEMA_VERSION,
             "status": self.status,
@@ -81,43 +120,39 @@ class RunResult:
                 "median": float(np.median(per_wp)) if per_wp.size else None,
                 "max": float(per_wp.max()) if per_wp.size else None,
             },
-            "fps": {"weight_changes": len(self.fps_weight_changes),
-                    "final_scale": self.fps_weight_changes[-1][2] if self.fps_weight_changes else 1.0}
-            if self.method == "fps" else None,
+            "fps": None if changes is None else {"weight_changes": len(changes),
+                                                 "final_scale": changes[-1][2] if changes else 1.0},
             "config": self.config,
         }
         return _finite(doc)
 
-    def write(self, out_dir: str | Path) -> Path:
-        """Write ``result.json``, ``trajectory.csv`` and ``path.csv`` (and ``fps_weights.csv``).
+    def write(self, out_dir: str | Path, *, trajectory: bool = True) -> Path:
+        """Write the run folder (module docstring) and return its path.
 
-        What an earlier run left in the directory (its figures, FPS weights, rig log) is
-        removed first, so that nothing in it describes another run.
+        What an earlier run left in the folder (:data:`DERIVED_FILES`: its trajectory,
+        figures, FPS weights, rig log) is removed first, so that nothing in it describes
+        another run.
+
+        Args:
+            out_dir: The run folder; created when missing.
+            trajectory: Write ``trajectory.csv`` (a comparison may leave it out: it takes
+                hundreds of MB for a run that spends its whole budget).
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        from .plots import RUN_FIGURES, RUN_FIGURES_3D
-        from .rig.player import LOG_NAME, PLOT_NAME
-        for name in ("fps_weights.csv", *RUN_FIGURES, *RUN_FIGURES_3D, LOG_NAME, PLOT_NAME):
+        for name in DERIVED_FILES:
             (out / name).unlink(missing_ok=True)
-        (out / "result.json").write_text(json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")
+        (out / RESULT_JSON).write_text(json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")
         task = TaskSpace(self.task_space)
-        with open(out / "trajectory.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["iteration", "t", "waypoint", *self.joint_names, *task.columns])
-            for k, (q, tip, wp) in enumerate(zip(self.trajectory_q, self.trajectory_tip, self.trajectory_waypoint)):
-                w.writerow([k, repr(k * self.dt), int(wp), *map(repr, map(float, q)),
-                            *map(repr, map(float, tip[:task.width]))])
-        with open(out / "path.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(task.path_columns)
-            for p in self.path:
-                w.writerow([repr(float(v)) for v in p[:task.width]])
-        if self.method == "fps":
-            with open(out / "fps_weights.csv", "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(["iteration", "waypoint", "scale"])
-                w.writerows([[i, wp, repr(s)] for i, wp, s in self.fps_weight_changes])
+        if trajectory:
+            rows = ([k, repr(k * self.dt), int(wp), *_reprs(q), *_reprs(tip[:task.width])]
+                    for k, (q, tip, wp) in enumerate(zip(self.trajectory_q, self.trajectory_tip,
+                                                         self.trajectory_waypoint)))
+            _write_csv(out / TRAJECTORY_CSV, ["iteration", "t", "waypoint", *self.joint_names, *task.columns], rows)
+        _write_csv(out / PATH_CSV, task.path_columns, (_reprs(p[:task.width]) for p in self.path))
+        if self.fps_weight_changes is not None:
+            _write_csv(out / FPS_WEIGHTS_CSV, ["iteration", "waypoint", "scale"],
+                       ([i, wp, repr(s)] for i, wp, s in self.fps_weight_changes))
         return out
 
     def summary(self) -> str:
@@ -131,6 +166,118 @@ class RunResult:
         if self.final_orientation_error_rad is not None:
             head = head.replace(" mm,", f" mm / {math.degrees(self.final_orientation_error_rad):.2f} deg,", 1)
         return head + (f" ({self.reason_code}: {self.reason})" if self.reason_code else "")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A run folder read back by :func:`read_run`: the ``result.json`` document and the arrays.
+
+    Attributes:
+        directory: The run folder.
+        doc: The ``result.json`` document (:meth:`RunResult.to_json`).
+        t: Time of each stored iteration [s], shape (k,).
+        waypoint: Index of the waypoint each iteration tracked, shape (k,).
+        q: Joint angles [rad], shape (k, n), columns in ``joint_names`` order.
+        tip: The task's stored values per iteration, shape (k, w): tip position [m]
+            (2 planar, 3 in 3-D), then the quaternion ``(x, y, z, w)`` for a pose.
+        path: The planned waypoints, shape (p, w), same columns as ``tip``.
+        fps_weights: ``(iteration, waypoint, scale)`` per FPS weight change, shape (c, 3);
+            None for a run without an FPS scheduler.
+    """
+
+    directory: Path
+    doc: dict[str, Any]
+    t: np.ndarray
+    waypoint: np.ndarray
+    q: np.ndarray
+    tip: np.ndarray
+    path: np.ndarray
+    fps_weights: np.ndarray | None
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self.doc["joint_names"])
+
+    @property
+    def task_space(self) -> TaskSpace:
+        return TaskSpace(self.doc.get("task_space", "planar"))
+
+    @property
+    def dim(self) -> int:
+        """Coordinates of the tip position: 2 planar, 3 otherwise."""
+        return len(self.task_space.rows)
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """Tip position per iteration [m], shape (k, dim)."""
+        return self.tip[:, :self.dim]
+
+    @property
+    def path_position(self) -> np.ndarray:
+        """Waypoint positions [m], shape (p, dim)."""
+        return self.path[:, :self.dim]
+
+
+def read_run(run_dir: str | Path, *, trajectory: bool = True) -> RunRecord:
+    """Read a run folder written by :meth:`RunResult.write`.
+
+    Args:
+        run_dir: The folder.
+        trajectory: Require ``trajectory.csv``; when False and it is missing (a comparison
+            run without ``--keep-trajectories``) the trajectory arrays are empty.
+
+    Raises:
+        FpsQpError: No ``result.json``, a schema version this code does not read, or a
+            required ``trajectory.csv`` missing.
+    """
+    run_dir = Path(run_dir)
+    result_path = run_dir / RESULT_JSON
+    if not result_path.is_file():
+        raise FpsQpError(f"{run_dir}: no {RESULT_JSON} (is this a run directory?)")
+    doc = json.loads(result_path.read_text())
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise FpsQpError(f"{result_path}: schema version {doc.get('schema_version')!r}, this fps-qp reads "
+                         f"version {SCHEMA_VERSION}")
+    task = TaskSpace(doc.get("task_space", "planar"))
+    joints = list(doc["joint_names"])
+    traj_path = run_dir / TRAJECTORY_CSV
+    if traj_path.is_file():
+        traj = _read_csv(traj_path, ["t", "waypoint", *joints, *task.columns])
+    elif trajectory:
+        raise FpsQpError(f"{run_dir}: no {TRAJECTORY_CSV} (a compare run without --keep-trajectories?)")
+    else:
+        traj = np.zeros((0, 2 + len(joints) + task.width))
+    path_file, fps_file = run_dir / PATH_CSV, run_dir / FPS_WEIGHTS_CSV
+    path = _read_csv(path_file, task.path_columns) if path_file.is_file() else np.zeros((0, task.width))
+    fps = _read_csv(fps_file, ["iteration", "waypoint", "scale"]) if fps_file.is_file() else None
+    n = len(joints)
+    return RunRecord(directory=run_dir, doc=doc, t=traj[:, 0], waypoint=traj[:, 1].astype(int),
+                     q=traj[:, 2:2 + n], tip=traj[:, 2 + n:], path=path, fps_weights=fps)
+
+
+def _reprs(values: Iterable[float]) -> list[str]:
+    """Each value at full precision: ``float(repr(x)) == x``."""
+    return [repr(float(v)) for v in values]
+
+
+def _write_csv(path: Path, header: list[str], rows: Iterable[list]) -> None:
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def _read_csv(path: Path, columns: list[str]) -> np.ndarray:
+    """The named columns of a CSV file of numbers, in that order, shape (rows, len(columns))."""
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, [])
+        missing = [c for c in columns if c not in header]
+        if missing:
+            raise FpsQpError(f"{path}: no column {', '.join(missing)} (header: {', '.join(header)})")
+        index = [header.index(c) for c in columns]
+        data = [[float(row[i]) for i in index] for row in reader if row]
+    return np.array(data, dtype=float).reshape(-1, len(columns))
 
 
 def _finite(obj: Any) -> Any:

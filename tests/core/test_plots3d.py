@@ -1,5 +1,6 @@
-"""The 3-D figures (fps_qp.plots3d): they draw, count their artists, keep an equal scale on
-x, y, z, and refuse inputs of the wrong shape."""
+"""The figures as pure functions (fps_qp.plots): the 3-D arm figure and the error figure
+draw, count their artists, keep an equal scale on x, y, z, and refuse inputs of the wrong
+shape."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from fps_qp.plots3d import arm_figure_3d, task_error_figure  # noqa: E402
+from fps_qp.plots import arm_figure_3d, tip_error_figure  # noqa: E402
 from fps_qp.scene import Obstacle  # noqa: E402
 
 PANDA = Path("/tmp/venv/lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots/"
@@ -142,13 +143,13 @@ def test_arm_figure_rejects_mismatched_frames(frames):
         arm_figure_3d([np.full((8, 3), np.nan)], [])
 
 
-def test_task_error_figure(tmp_path):
+def test_tip_error_figure(tmp_path):
     t = np.linspace(0.0, 2.0, 200)
     pos = 0.3 * np.exp(-3 * t)
     pos[-1] = 0.0                                           # a zero has no place on a log axis
     ori = 0.4 * np.exp(-2 * t)
     out = tmp_path / "err.png"
-    fig = task_error_figure(t, pos, ori, tolerance_m=1e-3, out=out, orientation_tolerance_rad=np.radians(1))
+    fig = tip_error_figure(t, pos, ori, tolerance_m=1e-3, out=out, orientation_tolerance_rad=np.radians(1))
     assert out.is_file() and out.stat().st_size > 5_000
     ax, twin = fig.axes
     assert ax.get_yscale() == "log" and twin.get_yscale() == "log"
@@ -158,13 +159,64 @@ def test_task_error_figure(tmp_path):
     np.testing.assert_allclose(_gids(twin, "orientation-error")[0].get_ydata(), np.degrees(ori))
     assert _gids(ax, "tolerance")[0].get_ydata()[0] == pytest.approx(1.0)
     # without orientation: one axis, linear when the error stays within a factor of 20
-    fig = task_error_figure(t, 0.01 + 0.005 * np.cos(t))
+    fig = tip_error_figure(t, 0.01 + 0.005 * np.cos(t))
     assert len(fig.axes) == 1 and fig.axes[0].get_yscale() == "linear"
 
 
-def test_task_error_figure_rejects_mismatched_lengths():
+def test_tip_error_figure_rejects_mismatched_lengths():
     t = np.linspace(0.0, 1.0, 10)
     with pytest.raises(ValueError, match=r"position_error_m must have shape \(10,\)"):
-        task_error_figure(t, np.zeros(9))
+        tip_error_figure(t, np.zeros(9))
     with pytest.raises(ValueError, match=r"orientation_error_rad must have shape \(10,\)"):
-        task_error_figure(t, np.zeros(10), np.zeros((10, 1)))
+        tip_error_figure(t, np.zeros(10), np.zeros((10, 1)))
+
+
+def test_planar_figure_draws_what_a_top_view_draws(frames):
+    """The planar arm figure and the top view of the 3-D figure are one drawing: same items,
+    same coordinates (a planar input is the 3-D one in the plane z = 0)."""
+    from fps_qp.plots import arm_figure_2d
+
+    planar = [f[:, :2] for f in frames]
+    tip = np.array([f[-1, :2] for f in frames])
+    cylinders = [Obstacle([0.35, 0.25], 0.05), Obstacle([0.1, 0.4], 0.03)]
+    kwargs = dict(path=tip, goal=tip[-1], trajectory_tip=tip, influence=0.02, times=np.arange(len(frames)) * 0.5)
+    fig2d = arm_figure_2d(planar, cylinders, base=[0, 0], reach=0.9, **kwargs)
+    [ax] = [a for a in fig2d.axes if a.get_label() != "<colorbar>"]
+    lifted = {k: np.column_stack([v, np.zeros(len(v))]) if k in ("path", "trajectory_tip") else v
+              for k, v in kwargs.items()}
+    lifted["goal"] = [*tip[-1], 0.0]
+    fig3d = arm_figure_3d([np.column_stack([f, np.zeros(len(f))]) for f in planar], cylinders, base=[0, 0, 0],
+                          **lifted)
+    top = _axes(fig3d)[1][0]
+    for gid, count in [("obstacle-cylinder", 2), ("influence", 2), ("snapshot", 8), ("joints", 8), ("path", 1),
+                       ("tip-trajectory", 1), ("start", 1), ("goal", 1), ("base", 1)]:
+        assert len(_gids(ax, gid)) == len(_gids(top, gid)) == count, gid
+    for mine, theirs in zip(_gids(ax, "snapshot"), _gids(top, "snapshot")):
+        np.testing.assert_allclose(mine.get_xydata(), theirs.get_xydata())
+    np.testing.assert_allclose(_gids(ax, "snapshot")[-1].get_xydata()[-1], tip[-1] * 1000)   # mm
+    assert ax.get_aspect() == 1.0
+    np.testing.assert_allclose(ax.get_xlim(), [-0.25 * 900, 1.08 * 900])   # the workspace around the base
+    with pytest.raises(ValueError, match=r"frames\[0\] must have shape \(p, 3\)"):
+        arm_figure_2d([np.zeros((4, 4))])
+
+
+def test_potential_field_figure(tmp_path):
+    from fps_qp.plots import potential_field_figure
+
+    x, y = np.linspace(-0.2, 0.2, 41), np.linspace(-0.1, 0.3, 41)
+    gx, gy = np.meshgrid(x, y, indexing="ij")
+    u = 0.5 * ((gx - 0.1) ** 2 + (gy - 0.2) ** 2) + 1e-3
+    inside = np.hypot(gx, gy - 0.1) < 0.03
+    u[inside] = np.inf
+    path = np.column_stack([np.linspace(-0.15, 0.1, 10), np.linspace(0.0, 0.2, 10)])
+    out = tmp_path / "field.png"
+    fig = potential_field_figure(x, y, u, inside | (gx > 0.18), obstacles=[Obstacle([0.0, 0.1], 0.03)], path=path,
+                                 start=path[0], goal=path[-1], out=out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    ax = fig.axes[0]
+    assert len(ax.collections) == 2                                   # the field and the blocked cells
+    for gid in ("obstacle-cylinder", "path", "start", "goal"):
+        assert len(_gids(ax, gid)) == 1, gid
+    assert _gids(ax, "influence") == []                               # the field shows no d0
+    fig = potential_field_figure(None, None, None, None, start=path[0], goal=path[-1], note="no field: why")
+    assert any(t.get_text() == "no field: why" for t in fig.axes[0].texts)

@@ -51,7 +51,7 @@ def source_digest() -> str:
     package = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
-        if path.relative_to(package).parts[0] in ("harness", "rig", "plots.py"):
+        if path.relative_to(package).parts[0] in ("harness", "rig", "plots"):
             continue
         digest.update(str(path.relative_to(package)).encode())
         digest.update(path.read_bytes())

@@ -1,8 +1,10 @@
 """One run of a comparison, as its own process executes it.
 
 :func:`execute_task` rebuilds the config, calls :func:`fps_qp.run` (the code path of
-``fps-qp run``), writes the run's files and returns its ``runs.csv`` fields. It never
-raises: input the run rejects becomes a row with status ``error``.
+``fps-qp run``), writes the run's files through :meth:`fps_qp.results.RunResult.write` (the
+writer of ``fps-qp run``; ``trajectory.csv`` only when the spec keeps trajectories) and
+returns its ``runs.csv`` fields. It never raises: input the run rejects becomes a row with
+status ``error``.
 
 ``python -m fps_qp.harness.worker`` reads one task (JSON) on stdin and prints its row
 (JSON) on stdout: how Dask workers run a task in a process they can kill.
@@ -10,7 +12,6 @@ raises: input the run rejects becomes a row with status ``error``.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -76,25 +77,6 @@ def error_row(reason: str, elapsed: float, code: str = "error") -> dict[str, Any
     return _blank_row("error", code, reason, elapsed)
 
 
-def _write(result: RunResult, out: Path, keep_trajectories: bool) -> None:
-    if keep_trajectories:
-        result.write(out)
-        return
-    # What RunResult.write writes, except trajectory.csv (hundreds of MB for a run that
-    # spends its whole budget); same formats.
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "result.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-    with open(out / "path.csv", "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["x", "y"])
-        writer.writerows([repr(float(p[0])), repr(float(p[1]))] for p in result.path)
-    if result.method == "fps":
-        with open(out / "fps_weights.csv", "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(["iteration", "waypoint", "scale"])
-            writer.writerows([i, wp, repr(s)] for i, wp, s in result.fps_weight_changes)
-
-
 def execute_task(task: RunTask) -> dict[str, Any]:
     """Run one task in this process; return its row (module docstring)."""
     start = time.perf_counter()
@@ -104,7 +86,7 @@ def execute_task(task: RunTask) -> dict[str, Any]:
         config = config_from_dict(task.config, task.source or None)
         result = run(config)
         cpu = time.process_time() - cpu_start   # planning + IK loop, this process only
-        _write(result, out, task.keep_trajectories)
+        result.write(out, trajectory=task.keep_trajectories)
         row = row_from_result(result)
         row["process_time_s"] = time.perf_counter() - start
         row["cpu_time_s"] = cpu

@@ -25,7 +25,6 @@ Sequence of one :func:`play`:
 
 from __future__ import annotations
 
-import csv
 import enum
 import math
 import time
@@ -37,10 +36,12 @@ from typing import IO
 import numpy as np
 
 from fps_qp.errors import CommError, ConfigError, ServoError
+from fps_qp.results import RIG_PLOT_PNG
 from fps_qp.rig.bus import Bus, HexDumpBus, SerialBus
 from fps_qp.rig.config import RigConfig, load_rig_config
 from fps_qp.rig.driver import Ax12Driver
 from fps_qp.rig.errors import ChecksumError, NoStatusError
+from fps_qp.rig.log import LOG_NAME, RigLog
 from fps_qp.rig.plot import plot_commanded_vs_measured
 from fps_qp.rig.protocol import BROADCAST_ID
 from fps_qp.rig.trajectory import check_trajectory, read_trajectory, resample
@@ -57,8 +58,7 @@ __all__ = [
 ]
 
 TRAJECTORY_NAME = "trajectory.csv"
-LOG_NAME = "rig_log.csv"
-PLOT_NAME = "rig_commanded_vs_measured.png"
+PLOT_NAME = RIG_PLOT_PNG
 
 
 class StopReason(enum.Enum):
@@ -128,43 +128,6 @@ def approach_ramp(
         return np.zeros((0, delta.size))
     k = math.ceil(largest / (speed_limit / rate_hz))
     return start + np.outer(np.arange(k) / k, delta)
-
-
-class _Log:
-    """``rig_log.csv`` rows as they happen, plus arrays for the plot."""
-
-    def __init__(self, path: Path, names: Sequence[str]) -> None:
-        self.path = path
-        self.n = len(names)
-        self._fh: IO[str] = path.open("w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._fh)
-        header = ["t"]
-        for name in names:
-            header += [f"cmd_{name}", f"meas_{name}"]
-        self._writer.writerow(header)
-        self.t: list[float] = []
-        self.cmd: list[np.ndarray] = []
-        self.meas: list[np.ndarray] = []
-
-    def row(self, t: float, cmd: np.ndarray, meas: np.ndarray | None) -> None:
-        cells = [f"{t:.6f}"]
-        for j in range(self.n):
-            cells.append(f"{cmd[j]:.6f}")
-            cells.append("" if meas is None else f"{meas[j]:.6f}")
-        self._writer.writerow(cells)
-        self.t.append(t)
-        self.cmd.append(np.array(cmd, dtype=float))
-        self.meas.append(np.full(self.n, np.nan) if meas is None else np.array(meas, dtype=float))
-
-    def close(self) -> None:
-        self._fh.flush()
-        self._fh.close()
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if not self.t:
-            empty = np.zeros((0, self.n))
-            return np.zeros(0), empty, empty.copy()
-        return np.array(self.t), np.vstack(self.cmd), np.vstack(self.meas)
 
 
 def _reason_of(err: BaseException) -> StopReason:
@@ -252,73 +215,162 @@ def play(
     trajectory = read_trajectory(run_dir / TRAJECTORY_NAME)
     check_trajectory(trajectory, rig)
     _, frames = resample(trajectory.t, trajectory.q, rate, rig.speed_limit)
-    joint_map = rig.joint_map
 
     dry_path = None if dry_run is None else Path(dry_run)
-    device = port or rig.port
-    dump: IO[str] | None = None
-    own_bus = bus is None
-    if bus is None:
-        if dry_path is not None:
-            try:
-                dump = dry_path.open("w", encoding="utf-8")
-            except OSError as err:
-                why = f"cannot write {dry_path}: {err.strerror or err}"
-                raise ConfigError("dry_run", why) from err
-            bus = HexDumpBus(dump)
-        elif device is None:
-            raise ConfigError("port", "no serial port: set 'port' in the rig config or pass --port",
-                              rig.source)
-        else:
-            bus = SerialBus.open(device, rig.baud_rate, timeout_s=rig.timeout_s,
-                                 retries=rig.retries)
-    where = "dry run" if isinstance(bus, HexDumpBus) else str(device or getattr(bus, "name", "bus"))
-    driver = Ax12Driver(bus)
-    torque_sent = False
+    link = _Link.open(bus, dry_path, port or rig.port, rig)
+    driver = Ax12Driver(link.bus)
     try:
-        # --- preparation: nothing moves until torque is enabled -------------------------
-        _ping_all(driver, rig, where)
-        if rig.return_delay_us is not None:
-            for servo_id in rig.ids:
-                driver.set_return_delay(servo_id, rig.return_delay_us)
-        present = [driver.read_present_position(servo_id) for servo_id in rig.ids]
-        ramp = np.zeros((0, rig.n_joints))
-        if all(p is not None for p in present):
-            start = joint_map.to_radians(np.array(present, dtype=float))
-            safe = np.array([rig.safe_interval(j) for j in range(rig.n_joints)])
-            start = np.clip(start, safe[:, 0], safe[:, 1])
-            ramp = approach_ramp(start, frames[0], rig.speed_limit, rate)
-        all_frames = np.vstack([ramp, frames]) if len(ramp) else frames
-        ticks = joint_map.to_ticks(all_frames)
-        commanded = joint_map.to_radians(ticks)
-        speed_ticks = speed_to_ticks(rig.speed_limit)
+        ramp, ticks, commanded = _prepare(driver, rig, frames, rate, link.where)
+    except BaseException:
+        link.close()
+        raise
+    log = RigLog(run_dir / LOG_NAME, trajectory.joint_names)
+    stream = _stream(driver, rig, ticks, commanded, log, link, rate=rate, settle_s=settle_s,
+                     on_frame=on_frame, clock=clock, sleep=sleep)
+    plot_path: Path | None = None
+    if plot:
+        title = (f"{run_dir.name}: commanded angles, dry run (nothing measured)" if dry_run is not None
+                 else f"{run_dir.name}: commanded vs measured ({stream.reason.value})")
+        plot_path = _plot(log, trajectory.joint_names, run_dir / PLOT_NAME, title)
+    return _result(stream, rig, link, rate, len(ticks), len(ramp), log.path, plot_path, dry_path)
+
+
+@dataclass
+class _Link:
+    """The bus :func:`play` talks through, and what it must close: a bus it opened, a hex dump.
+
+    Attributes:
+        where: The bus as error messages name it: the device, or ``dry run``.
+    """
+
+    bus: Bus
+    dump: IO[str] | None
+    own_bus: bool
+    where: str
+
+    @classmethod
+    def open(cls, bus: Bus | None, dry_path: Path | None, device: str | None, rig: RigConfig) -> "_Link":
+        """``bus`` as given, else a hex dump to ``dry_path``, else the serial port ``device``."""
+        dump: IO[str] | None = None
+        own_bus = bus is None
+        if bus is None:
+            if dry_path is not None:
+                try:
+                    dump = dry_path.open("w", encoding="utf-8")
+                except OSError as err:
+                    why = f"cannot write {dry_path}: {err.strerror or err}"
+                    raise ConfigError("dry_run", why) from err
+                bus = HexDumpBus(dump)
+            elif device is None:
+                raise ConfigError("port", "no serial port: set 'port' in the rig config or pass --port",
+                                  rig.source)
+            else:
+                bus = SerialBus.open(device, rig.baud_rate, timeout_s=rig.timeout_s, retries=rig.retries)
+        where = "dry run" if isinstance(bus, HexDumpBus) else str(device or getattr(bus, "name", "bus"))
+        return cls(bus, dump, own_bus, where)
+
+    @property
+    def dry(self) -> bool:
+        """Packets go to a hex dump: nothing is read back, no clock is kept."""
+        return isinstance(self.bus, HexDumpBus)
+
+    def close(self) -> None:
+        if self.own_bus:
+            self.bus.close()
+        if self.dump is not None:
+            self.dump.close()
+
+
+def _prepare(driver: Ax12Driver, rig: RigConfig, frames: np.ndarray, rate: float,
+             where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 3-4 of the module docstring: nothing moves until torque is enabled.
+
+    Returns:
+        The approach ramp [rad], every frame in ticks (ramp first) and the commanded angles
+        those ticks stand for [rad].
+    """
+    joint_map = rig.joint_map
+    _ping_all(driver, rig, where)
+    if rig.return_delay_us is not None:
         for servo_id in rig.ids:
-            driver.set_moving_speed(servo_id, speed_ticks)
-        first_goal = dict(zip(rig.ids, (int(v) for v in ticks[0])))
-        driver.set_goal_positions(first_goal)
-        torque_sent = True
+            driver.set_return_delay(servo_id, rig.return_delay_us)
+    present = [driver.read_present_position(servo_id) for servo_id in rig.ids]
+    ramp = np.zeros((0, rig.n_joints))
+    if all(p is not None for p in present):
+        start = joint_map.to_radians(np.array(present, dtype=float))
+        safe = np.array([rig.safe_interval(j) for j in range(rig.n_joints)])
+        start = np.clip(start, safe[:, 0], safe[:, 1])
+        ramp = approach_ramp(start, frames[0], rig.speed_limit, rate)
+    all_frames = np.vstack([ramp, frames]) if len(ramp) else frames
+    ticks = joint_map.to_ticks(all_frames)
+    commanded = joint_map.to_radians(ticks)
+    speed_ticks = speed_to_ticks(rig.speed_limit)
+    for servo_id in rig.ids:
+        driver.set_moving_speed(servo_id, speed_ticks)
+    first_goal = dict(zip(rig.ids, (int(v) for v in ticks[0])))
+    driver.set_goal_positions(first_goal)
+    try:
         for servo_id in rig.ids:
             driver.set_torque(servo_id, True)
     except BaseException:
-        if torque_sent and rig.on_stop == "torque_off":
-            _torque_off(driver)
-        if own_bus:
-            bus.close()
-        if dump is not None:
-            dump.close()
+        if rig.on_stop == "torque_off":
+            _torque_off(driver)   # the first goal went out: some servo may hold torque
         raise
+    return ramp, ticks, commanded
 
-    log = _Log(run_dir / LOG_NAME, trajectory.joint_names)
+
+@dataclass
+class _Stream:
+    """What the stream has done so far (kept when a fault stops it).
+
+    Attributes:
+        unlogged: A frame sent but not yet logged: (time [s], commanded angles [rad]).
+    """
+
+    sent: int = 0
+    late: int = 0
+    send_times: list[float] = field(default_factory=list)
+    stop_error: BaseException | None = None
+    reason: StopReason = StopReason.COMPLETED
+    last_error: float | None = None
+    unlogged: tuple[float, np.ndarray] | None = None
+
+
+def _stream(driver: Ax12Driver, rig: RigConfig, ticks: np.ndarray, commanded: np.ndarray, log: RigLog,
+            link: _Link, *, rate: float, settle_s: float, on_frame: Callable[[int], None] | None,
+            clock: Callable[[], float], sleep: Callable[[float], None]) -> _Stream:
+    """Steps 5-6 of the module docstring: stream the frames until done or a fault, then stop.
+
+    Whatever ends the stream, the last goal sent is logged, torque goes off if ``on_stop``
+    says so, and the link and the log are closed.
+    """
+    stream = _Stream()
+    try:
+        _stream_frames(driver, rig, ticks, commanded, log, stream, rate=rate, settle_s=settle_s, dry=link.dry,
+                       on_frame=on_frame, clock=clock, sleep=sleep)
+    except (KeyboardInterrupt, CommError, ServoError) as err:
+        stream.stop_error = err
+        stream.reason = _reason_of(err)
+    finally:
+        if stream.unlogged is not None:
+            log.row(*stream.unlogged, None)  # the goal went out; nothing was measured
+        if rig.on_stop == "torque_off":
+            _torque_off(driver)
+        link.close()
+        log.close()
+    return stream
+
+
+def _stream_frames(driver: Ax12Driver, rig: RigConfig, ticks: np.ndarray, commanded: np.ndarray, log: RigLog,
+                   stream: _Stream, *, rate: float, settle_s: float, dry: bool,
+                   on_frame: Callable[[int], None] | None, clock: Callable[[], float],
+                   sleep: Callable[[float], None]) -> None:
+    """One goal frame per period, with read-backs, then the settling reads; a fault
+    propagates, ``stream`` says what was done up to it."""
+    joint_map = rig.joint_map
     n_frames = len(ticks)
-    dry = isinstance(bus, HexDumpBus)
     period = 1.0 / rate
     settle_frames = math.ceil(settle_s * rate - 1e-9)
-    sent = 0
-    late = 0
-    send_times: list[float] = []
-    stop_error: BaseException | None = None
-    reason = StopReason.COMPLETED
-    last_error: float | None = None
 
     def read_back(row: int) -> np.ndarray | None:
         if row % rig.read_every:
@@ -330,84 +382,76 @@ def play(
 
     start_time = clock()
     deadline = start_time
-    unlogged: tuple[float, np.ndarray] | None = None  # a frame sent but not yet logged
+    for k in range(n_frames + settle_frames):
+        if on_frame is not None:
+            on_frame(k)
+        if not dry:
+            now = clock()
+            if now < deadline:
+                sleep(deadline - now)
+            elif now - deadline > period:
+                stream.late += 1
+                deadline = now
+        t_row = (clock() - start_time) if not dry else k * period
+        index = min(k, n_frames - 1)
+        if k < n_frames:
+            driver.set_goal_positions(dict(zip(rig.ids, (int(v) for v in ticks[k]))))
+            stream.sent += 1
+            stream.send_times.append(t_row)
+        stream.unlogged = (t_row, commanded[index])
+        measured = read_back(k)
+        if measured is not None:
+            stream.last_error = float(np.max(np.abs(measured - commanded[index])))
+        log.row(t_row, commanded[index], measured)
+        stream.unlogged = None
+        deadline += period
+
+
+def _plot(log: RigLog, joint_names: Sequence[str], path: Path, title: str) -> Path | None:
+    """The commanded-vs-measured figure, or None when it cannot be written."""
+    t_arr, cmd_arr, meas_arr = log.arrays()
     try:
-        for k in range(n_frames + settle_frames):
-            if on_frame is not None:
-                on_frame(k)
-            if not dry:
-                now = clock()
-                if now < deadline:
-                    sleep(deadline - now)
-                elif now - deadline > period:
-                    late += 1
-                    deadline = now
-            t_row = (clock() - start_time) if not dry else k * period
-            index = min(k, n_frames - 1)
-            if k < n_frames:
-                driver.set_goal_positions(dict(zip(rig.ids, (int(v) for v in ticks[k]))))
-                sent += 1
-                send_times.append(t_row)
-            unlogged = (t_row, commanded[index])
-            measured = read_back(k)
-            if measured is not None:
-                last_error = float(np.max(np.abs(measured - commanded[index])))
-            log.row(t_row, commanded[index], measured)
-            unlogged = None
-            deadline += period
-    except (KeyboardInterrupt, CommError, ServoError) as err:
-        stop_error = err
-        reason = _reason_of(err)
-    finally:
-        if unlogged is not None:
-            log.row(unlogged[0], unlogged[1], None)  # the goal went out; nothing was measured
-        if rig.on_stop == "torque_off":
-            _torque_off(driver)
-        if own_bus:
-            bus.close()
-        if dump is not None:
-            dump.close()
-        log.close()
+        return plot_commanded_vs_measured(t_arr, cmd_arr, meas_arr, joint_names, path, title=title)
+    except OSError:
+        return None  # the log is what matters; a full disk must not hide the result
 
-    plot_path: Path | None = None
-    if plot:
-        t_arr, cmd_arr, meas_arr = log.arrays()
-        try:
-            plot_path = plot_commanded_vs_measured(
-                t_arr, cmd_arr, meas_arr, trajectory.joint_names, run_dir / PLOT_NAME,
-                title=(f"{run_dir.name}: commanded angles, dry run (nothing measured)" if dry_run is not None
-                       else f"{run_dir.name}: commanded vs measured ({reason.value})"),
-            )
-        except OSError:
-            plot_path = None  # the log is what matters; a full disk must not hide the result
 
+def _result(stream: _Stream, rig: RigConfig, link: _Link, rate: float, n_frames: int, ramp_frames: int,
+            log_path: Path, plot_path: Path | None, dry_path: Path | None) -> PlayResult:
+    """The :class:`PlayResult` of a stream: timing from the send times, one line for humans."""
+    send_times = stream.send_times
     duration = send_times[-1] - send_times[0] if len(send_times) > 1 else 0.0
-    achieved = rate if dry else ((len(send_times) - 1) / duration if duration > 0 else 0.0)
-    after = "torque off" if rig.on_stop == "torque_off" else "servos holding"
-    if stop_error is None and isinstance(bus, HexDumpBus):
-        message = (f"dry run: {sent}/{n_frames} frames ({(n_frames - 1) * period:.2f} s at "
-                   f"{rate:g} Hz), {len(bus.packets)} packets")
-    elif stop_error is None:
-        message = (f"played {sent}/{n_frames} frames in {duration:.2f} s "
-                   f"({achieved:.1f} frames/s); {after}")
-    else:
-        what = "interrupted (Ctrl-C)" if reason is StopReason.INTERRUPTED else str(stop_error)
-        message = f"stopped after {sent}/{n_frames} frames: {what}; {after}"
+    achieved = rate if link.dry else ((len(send_times) - 1) / duration if duration > 0 else 0.0)
     return PlayResult(
-        reason=reason,
-        message=message,
+        reason=stream.reason,
+        message=_message(stream, n_frames, rate, duration, achieved, rig, link.bus),
         frames_planned=n_frames,
-        frames_sent=sent,
+        frames_sent=stream.sent,
         duration_s=duration,
         achieved_rate_hz=achieved,
-        late_frames=late,
-        ramp_frames=len(ramp),
-        final_error_rad=last_error,
-        log_path=log.path,
+        late_frames=stream.late,
+        ramp_frames=ramp_frames,
+        final_error_rad=stream.last_error,
+        log_path=log_path,
         plot_path=plot_path,
         dry_run_path=dry_path,
-        error=stop_error,
+        error=stream.stop_error,
     )
+
+
+def _message(stream: _Stream, n_frames: int, rate: float, duration: float, achieved: float,
+             rig: RigConfig, bus: Bus) -> str:
+    """The one line of :attr:`PlayResult.message`."""
+    period = 1.0 / rate
+    after = "torque off" if rig.on_stop == "torque_off" else "servos holding"
+    if stream.stop_error is None and isinstance(bus, HexDumpBus):
+        return (f"dry run: {stream.sent}/{n_frames} frames ({(n_frames - 1) * period:.2f} s at "
+                f"{rate:g} Hz), {len(bus.packets)} packets")
+    if stream.stop_error is None:
+        return (f"played {stream.sent}/{n_frames} frames in {duration:.2f} s "
+                f"({achieved:.1f} frames/s); {after}")
+    what = "interrupted (Ctrl-C)" if stream.reason is StopReason.INTERRUPTED else str(stream.stop_error)
+    return f"stopped after {stream.sent}/{n_frames} frames: {what}; {after}"
 
 
 def _torque_off(driver: Ax12Driver) -> None:

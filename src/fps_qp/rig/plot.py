@@ -1,7 +1,8 @@
 """Commanded against measured joint angles (the paper's Fig. 10), as a PNG.
 
-Uses matplotlib's object API with the Agg canvas directly, so importing this module never
-switches the process-wide pyplot backend.
+Built like every figure of fps-qp (:mod:`fps_qp.plots.style`): matplotlib's object API
+without pyplot, imported only when the figure is drawn, so that neither importing this module
+nor drawing switches the process-wide pyplot backend.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from ..plots.style import new_figure, save
 
 __all__ = ["plot_commanded_vs_measured"]
 
@@ -35,12 +38,8 @@ def plot_commanded_vs_measured(
     Returns:
         ``path``.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     n = len(joint_names)
-    fig = Figure(figsize=(8.0, 1.8 * max(n, 1) + 0.8), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(8.0, 1.8 * max(n, 1) + 0.8)
     axes = fig.subplots(max(n, 1), 1, sharex=True, squeeze=False)[:, 0]
     cmd_deg = np.degrees(commanded)
     meas_deg = np.degrees(measured)
@@ -55,6 +54,4 @@ def plot_commanded_vs_measured(
     axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title or "AX-12 rig: commanded vs measured joint angles")
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    return path
+    return save(fig, path, dpi=100)
