@@ -74,74 +74,49 @@ def make_case(links: int, obstacles: int, method: str, solver: str, hard: bool, 
 
 
 class Stepper:
-    """Does exactly what one iteration of ``run_loop`` does, timed as a whole or by phase."""
+    """One tick of the ``Controller`` (what one iteration of ``run_loop`` does), timed as a
+    whole or by phase."""
 
     def __init__(self, config, target=None, warm: bool = False):
-        from fps_qp.loop import LoopSettings
-        from fps_qp.runner import build_method, build_robot, build_scene, loop_settings
+        import fps_qp
 
-        self.robot = build_robot(config)
-        self.scene = build_scene(config)
-        self.method, self.scheduler = build_method(config, self.robot)
+        self.controller = fps_qp.Controller.from_config(config)
+        method = self.controller.method
         if warm:
             import dataclasses
-            self.method.profile = dataclasses.replace(self.method.profile, warm=True)
-        self.settings: LoopSettings = loop_settings(config)
-        self.target = np.asarray(config.scene.goal if target is None else target, dtype=float)
-        self.feedforward = np.zeros(2)
-        self.iteration = 0
+            method.profile = dataclasses.replace(method.profile, warm=True)
+        self.dt = config.controller.dt
+        if target is not None:
+            self.controller.set_target(target)
 
     def step(self, q):
-        from fps_qp.geometry import link_obstacle_pairs
-        from fps_qp.loop import commanded_velocity, configuration_faults
-        from fps_qp.tasks.base import StepInput
-
-        robot, scene, settings = self.robot, self.scene, self.settings
-        state = robot.state(q)
-        pairs = link_obstacle_pairs(state, scene)
-        configuration_faults(robot, state, pairs, settings.self_collision)
-        error = self.target - state.tip[:2]
-        if self.scheduler is not None:
-            self.scheduler.on_iteration(self.iteration, 0)
-        self.iteration += 1
-        step = StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[:2],
-                         error=error, xdot=commanded_velocity(error, settings),
-                         xdot_feedforward=self.feedforward, dt=settings.dt,
-                         influence_distance=scene.obstacle_influence, task_rows=(0, 1))
-        return self.method.step(step)
+        # The timed configurations are a random walk, not a trajectory: a tick there may
+        # report a collision (the check ran, which is what is timed).
+        return self.controller.step(q, self.dt).qdot
 
     def phases(self, q):
-        """Per-phase times [s] of one step: kinematics, geometry, checks, assembly, solve."""
-        from fps_qp.geometry import link_obstacle_pairs
-        from fps_qp.loop import commanded_velocity, configuration_faults
-        from fps_qp.tasks.base import StepInput
+        """Per-phase times [s] of one tick: kinematics, geometry, checks, assembly, solve."""
+        from fps_qp.faults import configuration_faults
+        from fps_qp.methods.wln import WeightedLeastNorm
+        from fps_qp.tasks import Tick, assemble_objective
 
+        c = self.controller
         pc = time.perf_counter
-        robot, scene, settings = self.robot, self.scene, self.settings
         t0 = pc()
-        state = robot.state(q)
+        state = c.robot.state(q)
         t1 = pc()
-        pairs = link_obstacle_pairs(state, scene)
+        pairs = c.obstacle_pairs(state)
         t2 = pc()
-        configuration_faults(robot, state, pairs, settings.self_collision)
+        configuration_faults(c.robot, state, pairs, c.self_collision)
         t3 = pc()
-        error = self.target - state.tip[:2]
-        step = StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[:2],
-                         error=error, xdot=commanded_velocity(error, settings),
-                         xdot_feedforward=self.feedforward, dt=settings.dt,
-                         influence_distance=scene.obstacle_influence, task_rows=(0, 1))
+        tick = Tick(state, pairs, self.dt)
+        if isinstance(c.method, WeightedLeastNorm):   # it assembles the objective; GGPM/CLIK do not
+            assemble_objective(c.tasks, tick)
         t4 = pc()
-        tasks = getattr(self.method, "tasks", None)
-        if tasks:
-            from fps_qp.methods.wln import total_objective
-            total_objective(tasks, step)
+        c.method.step(tick, c.tasks, c.limits)
         t5 = pc()
-        self.method.step(step)
-        t6 = pc()
-        assembly = (t4 - t3) + (t5 - t4)
         # method.step assembles again and solves: its solve share is the step minus the objective.
-        solve = max((t6 - t5) - (t5 - t4), 0.0)
-        return t1 - t0, t2 - t1, t3 - t2, assembly, solve
+        return t1 - t0, t2 - t1, t3 - t2, t4 - t3, max((t5 - t4) - (t4 - t3), 0.0)
 
 
 def time_steps(stepper: Stepper, qs: np.ndarray, steps: int, warmup: int = 50) -> np.ndarray:

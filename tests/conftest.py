@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's arms, a scene, and a StepInput builder."""
+"""Shared fixtures: the paper's arms, a scene, and a one-tick builder."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from fps_qp.geometry import link_obstacle_pairs
 from fps_qp.robot import Robot
 from fps_qp.scene import Obstacle, Scene
-from fps_qp.tasks import StepInput
+from fps_qp.tasks import EndEffectorTask, Tick
 
 REPO = Path(__file__).resolve().parent.parent
 EXPERIMENTS = REPO / "experiments"
@@ -35,15 +35,28 @@ def scene() -> Scene:
                  obstacle_influence=0.04)
 
 
+class StepCase:
+    """One tick at ``q`` (``tick``) with a planar end-effector task tracking ``target``
+    (``primary``, weight 1e5), and the values the tests hold the tasks and methods to."""
+
+    def __init__(self, tick: Tick, primary: EndEffectorTask, influence: float) -> None:
+        self.tick = tick
+        self.primary = primary
+        self.influence_distance = influence
+        self.state, self.pairs, self.dt = tick.state, tick.pairs, tick.dt
+        self.task_jacobian = primary.jacobian(tick.state)
+        self.error = primary.error(tick.state)
+        self.xdot = primary.commanded_velocity(tick.state)
+
+
 def make_step(robot: Robot, q: np.ndarray, scene: Scene, target: np.ndarray | None = None,
-              gain: float = 10.0, dt: float = 0.01) -> StepInput:
+              gain: float = 10.0, dt: float = 0.01, weight: float = 1e5) -> StepCase:
     state = robot.state(q)
     pairs = link_obstacle_pairs(state, scene)
     target = state.tip[:2] + np.array([-0.01, 0.02]) if target is None else target
-    error = target - state.tip[:2]
-    return StepInput(state=state, pairs=pairs, task_jacobian=state.tip_jacobian[:2], error=error,
-                     xdot=gain * error, xdot_feedforward=np.zeros(2), dt=dt,
-                     influence_distance=scene.obstacle_influence)
+    primary = EndEffectorTask(weight, gain=gain, max_tip_speed=np.inf)
+    primary.set_target(target)
+    return StepCase(Tick(state, pairs, dt), primary, scene.obstacle_influence)
 
 
 def random_configurations(robot: Robot, count: int, seed: int = 0, spread: float = 0.8) -> list[np.ndarray]:

@@ -21,12 +21,15 @@ from fps_qp.config import config_from_dict
 from fps_qp.errors import ConfigError, UrdfError
 from fps_qp.geometry import link_obstacle_pairs
 from fps_qp.methods.solvers import available_solvers
-from fps_qp.methods.wln import solve_closed_form, total_objective_reference
-from fps_qp.robot import EXAMPLE_ROBOTS, Robot, example_robot_urdf
-from fps_qp.runner import build_method, build_robot, build_scene, build_task
+from fps_qp.methods.wln import solve_closed_form
+from fps_qp.example_robots import EXAMPLE_ROBOTS, example_robot_urdf
+from fps_qp.robot import Robot
+from fps_qp.build import build_robot
 from fps_qp.scene import Obstacle, Scene
 from fps_qp.task_space import TaskSpace, quaternion_of, rotation_of
-from fps_qp.tasks import StepInput
+from fps_qp.tasks import Tick
+
+from ..reference_objective import objective_reference
 
 from ..conftest import EXPERIMENTS
 
@@ -335,7 +338,7 @@ def test_capsule_clearances_and_their_rows_match_differences_and_brute_force(nam
         tested_value += int(far.sum())
 
         # Its rate along a random qdot is -(rows @ qdot), where the closest point is stable.
-        rows = pairs.rows(state, (0, 1, 2))
+        rows = pairs.rows(state)
         assert rows.shape == (len(pairs), robot.n)
         t, length2 = _unclamped_t(state, scene)
         degenerate = (length2 > 0) & (length2 < 1e-6)   # a link (nearly) along a cylinder's axis
@@ -360,63 +363,57 @@ def _panda_config(solver: str, task: str = "auto") -> fps_qp.Config:
                                               f"controller.task={task}"])
 
 
-def _near_sphere_step(config: fps_qp.Config, robot: Robot) -> StepInput:
-    """A StepInput, as run_loop builds it, at a Panda configuration a few cm from a sphere."""
-    scene = build_scene(config)
-    task = build_task(config, robot)
-    c = config.controller
+def _near_sphere_tick(controller: fps_qp.Controller) -> Tick:
+    """A tick, as the controller builds it, at a Panda configuration a few cm from a sphere,
+    with the target a little away from the tip."""
+    robot, scene = controller.robot, controller.scene
     rng = np.random.default_rng(2024)
-    q0 = np.radians(config.robot.initial_q_deg)
+    q0 = controller.q0
     for _ in range(5000):
         q = np.clip(q0 + rng.normal(0, 0.5, robot.n), robot.lower + 0.05, robot.upper - 0.05)
-        state = robot.state(q)
-        pairs = link_obstacle_pairs(state, scene, robot.link_radii)
-        if 0.005 < pairs.clearance.min() < 0.6 * scene.obstacle_influence:
+        here = controller.evaluate(q)
+        if 0.005 < here.pairs.clearance.min() < 0.6 * scene.obstacle_influence:
             break
     else:  # pragma: no cover
         pytest.fail("no configuration near the spheres found")
-    target = task.measure(state)
-    target[:3] += np.array([0.01, -0.02, 0.015])
-    error = task.error(state, target)
-    return StepInput(state=state, pairs=pairs, task_jacobian=task.jacobian(state), error=error,
-                     xdot=task.commanded(error, c.gain, c.max_tip_speed), xdot_feedforward=np.zeros(task.dim),
-                     dt=c.dt, influence_distance=scene.obstacle_influence, task_rows=task.rows)
+    target = controller.space.measure(here.state)
+    controller.set_target(target[:3] + np.array([0.01, -0.02, 0.015]),
+                          target[3:] if controller.space.kind == "pose" else None)
+    return Tick(here.state, here.pairs, 0.01)
 
 
 @pytest.mark.parametrize("task", ["auto", "pose"])
 @pytest.mark.parametrize("solver", available_solvers())
 def test_unconstrained_qp_equals_the_closed_form_on_the_panda(solver: str, task: str) -> None:
-    closed_config = _panda_config("closed-form", task)
-    robot = build_robot(closed_config)
-    assert robot.n == 7 and np.all(robot.link_radii == 0.06)
-    step = _near_sphere_step(closed_config, robot)
-    assert step.task_jacobian.shape == ((3 if task == "auto" else 6), 7)
-    closed, _ = build_method(closed_config, robot)
-    qp, _ = build_method(_panda_config(solver, task), robot)
-    assert closed.solver_name == "closed-form" and qp.solver_name == solver
-    assert qp.position_limit is None and qp.velocity_limit is None and qp.damper is None
-    expected = closed.step(step)
-    # The closed form is the minimiser of the objective the tasks define, assembled task by task.
-    H, c = total_objective_reference(closed.tasks, step)
+    closed = fps_qp.Controller.from_config(_panda_config("closed-form", task))
+    assert closed.robot.n == 7 and np.all(closed.robot.link_radii == 0.06)
+    tick = _near_sphere_tick(closed)
+    assert closed.target_task.jacobian(tick.state).shape == ((3 if task == "auto" else 6), 7)
+    qp = fps_qp.Controller.from_config(_panda_config(solver, task))
+    assert closed.method.solver_name == "closed-form" and qp.method.solver_name == solver
+    assert qp.limits == []
+    qp.target_task.set_target(closed.target_task.target)
+    expected = closed.method.step(tick, closed.tasks, [])
+    # The closed form is the minimiser of the objective the tasks define, written from the equations.
+    H, c = objective_reference(closed.tasks, tick)
     np.testing.assert_allclose(H @ expected, c, rtol=0, atol=1e-9 * np.linalg.norm(c))
     np.testing.assert_allclose(expected, np.linalg.solve(H, c), rtol=1e-9, atol=0)
     assert np.linalg.norm(expected) > 0
-    got = qp.step(step)
+    got = qp.method.step(tick, qp.tasks, [])
     rtol = 1e-4 if solver == "osqp" else 1e-7
     assert np.linalg.norm(got - expected) <= rtol * np.linalg.norm(expected), (got, expected)
 
 
 def test_the_obstacle_task_is_active_at_the_qp_test_state() -> None:
-    config = _panda_config("closed-form")
-    robot = build_robot(config)
-    step = _near_sphere_step(config, robot)
-    closed, _ = build_method(config, robot)
-    far = StepInput(**{**step.__dict__, "pairs": step.pairs.select(np.zeros(len(step.pairs), dtype=bool))})
-    H_near, c_near = total_objective_reference(closed.tasks, step)
-    H_far, _ = total_objective_reference(closed.tasks, far)
+    closed = fps_qp.Controller.from_config(_panda_config("closed-form"))
+    tick = _near_sphere_tick(closed)
+    far = Tick(tick.state, tick.pairs.select(np.zeros(len(tick.pairs), dtype=bool)), tick.dt)
+    H_near, c_near = objective_reference(closed.tasks, tick)
+    H_far, _ = objective_reference(closed.tasks, far)
     # The pairs within d0 add to H, and change the step: the QP comparison sees the obstacle rows.
     assert np.linalg.norm(H_near - H_far) > 1e-3 * np.linalg.norm(H_far)
-    assert not np.allclose(solve_closed_form(H_near, c_near), closed.step(far), rtol=1e-3, atol=0)
+    assert not np.allclose(solve_closed_form(H_near, c_near), closed.method.step(far, closed.tasks, []),
+                           rtol=1e-3, atol=0)
 
 
 # -- 6. continuous joints -----------------------------------------------------------------

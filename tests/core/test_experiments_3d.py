@@ -16,7 +16,7 @@ import pytest
 import fps_qp
 from fps_qp.cli import main
 from fps_qp.harness.records import read_runs_csv
-from fps_qp.runner import build_robot, build_scene
+from fps_qp.build import build_robot, build_scene
 
 EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
 

@@ -9,7 +9,7 @@ from fps_qp.tasks import DampingTask, EndEffectorTask, ObstacleTask
 
 
 def scheduler(**kw):
-    tasks = [EndEffectorTask(100.0), ObstacleTask(20.0), DampingTask(50.0)]
+    tasks = [EndEffectorTask(100.0), ObstacleTask(20.0, 0.02), DampingTask(50.0)]
     return FpsScheduler(FpsSettings(**kw), tasks), tasks
 
 

@@ -8,7 +8,10 @@ import pytest
 
 import fps_qp
 from fps_qp.errors import ConfigError, NoSolutionFound
+from fps_qp.controller import Controller
 from fps_qp.loop import LoopSettings, run_loop
+from fps_qp.methods import Method
+from fps_qp.tasks import EndEffectorTask
 from fps_qp.robot import Robot
 from fps_qp.scene import Scene
 
@@ -119,24 +122,24 @@ def test_no_path() -> None:
     assert result.reason_code == "no_path"
 
 
-class _Scripted:
+class _Scripted(Method):
     """A method that does what the test says, to drive the loop into one failure."""
 
     name = "scripted"
-    tasks: list = []
 
     def __init__(self, step):
         self._step = step
 
-    def step(self, step):
-        return self._step(step)
+    def step(self, tick, tasks, limits):
+        return self._step(tick)
 
 
 def _loop(method, robot=None, q0=None):
     robot = robot or Robot.planar_chain(5, 0.067, 180.0)
     scene = Scene(goal=np.array([0.0, 0.3]))
     path = np.array([[0.335, 0.0], [0.0, 0.3]])
-    return run_loop(robot, scene, path, np.zeros(robot.n) if q0 is None else q0, method, LoopSettings())
+    controller = Controller(robot, scene, [EndEffectorTask(1e5)], [], method, q0=q0)
+    return run_loop(controller, path, LoopSettings())
 
 
 def test_self_collision() -> None:
@@ -162,3 +165,27 @@ def test_closed_form_with_hard_constraints_is_rejected() -> None:
         case_study_2("controller.solver=closed-form")
     with pytest.raises(ConfigError, match="hard constraints need the QP form"):
         case_study_2("controller.method=ggpm")
+
+
+def test_a_planar_arm_mounted_off_the_origin_plans_and_reaches(tmp_path) -> None:
+    # Case study 2 moved bodily to a base at (0.5, 0.2): the arm, its goal and its obstacles.
+    from fps_qp.urdf import planar_chain_urdf
+
+    base = np.array([0.5, 0.2])
+    urdf = planar_chain_urdf(5, 0.067, 100.0).replace('<origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis',
+                                                      f'<origin xyz="{base[0]} {base[1]} 0" rpy="0 0 0"/>\n    <axis', 1)
+    assert f'xyz="{base[0]} {base[1]} 0"' in urdf
+    (tmp_path / "arm.urdf").write_text(urdf)
+    at_origin = case_study_2()
+    obstacles = [{"center": list(np.asarray(o.center) + base), "radius": o.radius}
+                 for o in at_origin.scene.obstacles]
+    moved = at_origin.replace({"robot.urdf": str(tmp_path / "arm.urdf"),
+                               "scene.goal": list(np.asarray(at_origin.scene.goal) + base),
+                               "scene.obstacles": obstacles})
+    result = fps_qp.run(moved)
+    reference = fps_qp.run(at_origin)
+    assert result.reached, result.reason
+    np.testing.assert_allclose(result.trajectory_tip[0], [0.835, 0.2], atol=1e-12)
+    # The planner's grid is centred on the base, so the moved scene is planned like the original.
+    assert abs(result.iterations - reference.iterations) <= 0.02 * reference.iterations
+    np.testing.assert_allclose(result.path - base, reference.path, atol=1e-9)

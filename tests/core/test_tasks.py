@@ -51,12 +51,12 @@ def test_objectives_assemble_eq22_terms(arm5, scene) -> None:
     q = np.radians([30, 40, 50, 20, -10])
     step = make_step(arm5, q, scene)
     J = step.task_jacobian
-    H, c = EndEffectorTask(1e5).compute_qp_objective(step)
+    H, c = step.primary.compute_qp_objective(step.tick)
     np.testing.assert_allclose(H, 1e5 * J.T @ J)
     np.testing.assert_allclose(c, 1e5 * J.T @ step.xdot)
-    H, c = DampingTask(50).compute_qp_objective(step)
+    H, c = DampingTask(50).compute_qp_objective(step.tick)
     np.testing.assert_allclose(H, 50 * np.eye(5))
-    H, _ = JointLimitTask(50, arm5.lower, arm5.upper, np.radians(10)).compute_qp_objective(step)
+    H, _ = JointLimitTask(50, arm5.lower, arm5.upper, np.radians(10)).compute_qp_objective(step.tick)
     np.testing.assert_allclose(H, np.diag(joint_limit_weights(q, arm5.lower, arm5.upper, np.radians(10), 50)))
 
 
@@ -65,7 +65,7 @@ def test_obstacle_task_uses_only_pairs_inside_the_influence(arm5, scene) -> None
     step = make_step(arm5, q, scene)
     active = step.pairs.clearance < step.influence_distance
     assert active.any() and not active.all()
-    H, c = ObstacleTask(2e7).compute_qp_objective(step)
+    H, c = ObstacleTask(2e7, step.influence_distance).compute_qp_objective(step.tick)
     sel = step.pairs.select(active)
     rows = sel.rows(step.state)
     weights = 2e7 * obstacle_activation(sel.clearance, step.influence_distance)

@@ -17,7 +17,8 @@ import yaml
 from fps_qp.cli import main
 from fps_qp.config import load_config
 from fps_qp.geometry import link_obstacle_pairs
-from fps_qp.runner import REASON_CODES, build_robot, build_scene
+from fps_qp.build import build_robot, build_scene
+from fps_qp.results import REASON_CODES
 
 REPO = Path(__file__).resolve().parents[2]
 EXPERIMENTS = REPO / "experiments"

@@ -44,9 +44,9 @@ def test_wall_time_budget_tiny() -> None:
 def test_wall_time_budget_stops_a_slow_method(monkeypatch, tmp_path) -> None:
     real = WeightedLeastNorm.step
 
-    def slow(self, step):
+    def slow(self, tick, tasks, limits):
         time.sleep(0.02)
-        return real(self, step)
+        return real(self, tick, tasks, limits)
 
     monkeypatch.setattr(WeightedLeastNorm, "step", slow)
     config = config_from_dict(small_config(controller={"max_wall_time_s": 0.3, "max_iterations": 10**9,

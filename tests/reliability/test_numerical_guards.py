@@ -19,7 +19,8 @@ import fps_qp
 from fps_qp.config import config_from_dict
 from fps_qp.geometry import link_obstacle_pairs
 from fps_qp.methods.wln import WeightedLeastNorm
-from fps_qp.runner import build_robot, build_scene, run
+from fps_qp.build import build_robot, build_scene
+from fps_qp.runner import run
 
 from .helpers import CS2, check_result_files, cli, read_trajectory, small_config, write_config
 
@@ -81,7 +82,7 @@ def test_ill_conditioned_or_overflowing_problems_stop_with_a_reason(overrides, t
     result = run(_cs2(*overrides), out_dir=tmp_path)
     assert result.status in ("reached", "failed")
     if result.status == "failed":
-        assert result.reason_code in fps_qp.runner.REASON_CODES and result.reason
+        assert result.reason_code in fps_qp.results.REASON_CODES and result.reason
     assert np.all(np.isfinite(result.trajectory_q))
     check_result_files(tmp_path, config=_cs2(*overrides))
 
@@ -128,7 +129,7 @@ def test_a_backend_that_fails_midway_keeps_the_trajectory_so_far(monkeypatch, tm
 @pytest.mark.parametrize("error", [np.linalg.LinAlgError("Singular matrix"), ZeroDivisionError("division by zero"),
                                    FloatingPointError("overflow"), OverflowError("math range error")])
 def test_a_method_raising_a_numerical_error_fails_the_run(monkeypatch, error) -> None:
-    def boom(self, step):
+    def boom(self, tick, tasks, limits):
         raise error
 
     monkeypatch.setattr(WeightedLeastNorm, "step", boom)
@@ -137,7 +138,7 @@ def test_a_method_raising_a_numerical_error_fails_the_run(monkeypatch, error) ->
 
 
 def test_a_method_raising_a_numerical_error_through_the_cli(monkeypatch, tmp_path) -> None:
-    monkeypatch.setattr(WeightedLeastNorm, "step", lambda self, step: np.linalg.solve(np.zeros((2, 2)), np.ones(2)))
+    monkeypatch.setattr(WeightedLeastNorm, "step", lambda self, tick, tasks, limits: np.linalg.solve(np.zeros((2, 2)), np.ones(2)))
     config = write_config(tmp_path, small_config())
     code, out, err = cli(["run", str(config), "--out", str(tmp_path / "o"), "--quiet"])
     assert code == 1 and "Traceback" not in err and "solver_failed" in out

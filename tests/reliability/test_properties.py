@@ -22,7 +22,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fps_qp.config import config_from_dict
-from fps_qp.runner import REASON_CODES, run
+from fps_qp.results import REASON_CODES
+from fps_qp.runner import run
 
 from .helpers import check_result_files, cli, small_config
 

@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 from ..config import Config, config_to_dict, load_config
 from ..errors import ConfigError
+from ..methods.registry import get_method
 from ..robot import bundled_urdf
 from .spec import CompareSpec, ControlSpec, check_override_key
 
@@ -100,11 +101,10 @@ def run_key(config: Config) -> str:
             path = bundled_urdf(urdf) or path
         if path.is_file():
             data["robot"]["urdf"] = "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
-    method = data["controller"]["method"]
-    if method != "fps":
-        data.pop("fps", None)
-    if method not in ("ggpm", "clik"):
-        data.pop("gradient", None)
+    reads = get_method(data["controller"]["method"]).config_sections
+    for section in ("fps", "gradient"):    # the sections only some methods read
+        if section not in reads:
+            data.pop(section, None)
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -155,19 +155,13 @@ def build_cells(spec: CompareSpec, cli_overrides: Mapping[str, Any] | None = Non
     return cells
 
 
-_ROBOTS: dict = {}
-
-
 def _preflight(config: Config, spec: CompareSpec, title: str) -> None:
-    """What ``fps_qp.run`` would reject as ConfigError, found before anything runs."""
-    from ..runner import build_method, build_robot, initial_configuration
+    """What ``fps_qp.run`` would reject as ConfigError, found before anything runs: the
+    run's own builder (robot, start configuration, tasks, method, limits)."""
+    from ..build import build_controller
 
     try:
-        robot = _ROBOTS.get(config.robot)
-        if robot is None:
-            robot = _ROBOTS[config.robot] = build_robot(config)
-        initial_configuration(config, robot)
-        build_method(config, robot)
+        build_controller(config)
     except ConfigError as err:
         raise ConfigError(err.key, f"{err.why} (in cell {title} of {spec.source.name})", spec.source) from err
 
@@ -191,7 +185,7 @@ def control_cell(spec: CompareSpec, control: ControlSpec, source: Cell, scale: f
 
 def control_sources(control: ControlSpec, cells: list[Cell]) -> list[Cell]:
     """The FPS cells a control applies to."""
-    return [c for c in cells if not c.control and c.config.controller.method == "fps"
+    return [c for c in cells if not c.control and "fps" in get_method(c.config.controller.method).config_sections
             and all(c.labels[axis] in allowed for axis, allowed in control.match.items())]
 
 

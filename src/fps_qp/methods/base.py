@@ -1,27 +1,74 @@
-"""The method protocol: one iteration's joint velocity from one :class:`StepInput`."""
+"""The method protocol: one tick's joint velocity from the tasks and limits."""
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from ..tasks.base import StepInput, Task
+if TYPE_CHECKING:
+    from ..config import Config
+    from ..limits.base import Limit
+    from ..robot import Robot
+    from ..scheduling import WeightChange
+    from ..tasks.base import Task, Tick
 
 __all__ = ["Method"]
 
 
-class Method(Protocol):
-    """A differential IK method.
+class Method:
+    """A differential IK method: ``qdot`` for one tick, from a list of tasks and of limits.
+
+    A method is registered by name (:func:`~fps_qp.methods.registry.register_method`) and
+    built from a config by :meth:`from_config`. The controller calls :meth:`before_solve`
+    and :meth:`on_reached` around its solves; a method that retunes weights (FPS) uses them.
 
     Attributes:
-        name: Registry name (``wln``, ``ggpm``...).
-        tasks: Weighted tasks whose ``weight`` a scheduler may retune (may be empty).
+        name: Registry name (``wln``, ``fps``, ``ggpm``...).
+        solver_name: The QP backend, or ``closed-form``.
+        uses_limits: Whether this instance honours hard limits (a closed form cannot).
+        closed_form_only: The method has no QP form at all (GGPM, CLIK): a config that asks
+            it for a QP solver or hard limits is refused.
+        config_sections: The method-specific config sections it reads (``fps``,
+            ``gradient``): a run's identity leaves the others out.
     """
 
-    name: str
-    tasks: list[Task]
+    name = "method"
+    solver_name = "closed-form"
+    uses_limits = False
+    closed_form_only = False
+    config_sections: tuple[str, ...] = ()
 
-    def step(self, step: StepInput) -> np.ndarray:
-        """Joint velocity [rad/s] for this iteration, shape (n,)."""
-        ...
+    @classmethod
+    def from_config(cls, config: "Config", robot: "Robot", tasks: "list[Task]") -> "Method":
+        """The method as ``config`` describes it, for ``robot`` and the config's tasks.
+
+        Raises:
+            ConfigError: A setting the method cannot honour.
+        """
+        raise NotImplementedError
+
+    def step(self, tick: "Tick", tasks: "Sequence[Task]", limits: "Sequence[Limit]") -> np.ndarray:
+        """Joint velocity [rad/s] for this tick, shape (n,).
+
+        Raises:
+            NoSolutionFound: The solve failed.
+        """
+        raise NotImplementedError
+
+    def warm_up(self, tick: "Tick", tasks: "Sequence[Task]", limits: "Sequence[Limit]") -> None:
+        """Compile or load whatever a first step would, without changing any state."""
+
+    def before_solve(self, tick_index: int, target_index: int) -> None:
+        """Called before each solve (``tick_index`` solves done so far, on target ``target_index``)."""
+
+    def on_reached(self, tick_index: int, target_index: int) -> None:
+        """Called on the tick target ``target_index`` is first reached."""
+
+    def on_new_target(self) -> None:
+        """Called when the controller is given a new target."""
+
+    @property
+    def weight_changes(self) -> "list[WeightChange] | None":
+        """The weight changes so far, for a method that retunes weights; else None."""
+        return None

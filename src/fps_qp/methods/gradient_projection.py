@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import math
+from typing import Sequence
+
 import numpy as np
 
-from ..tasks.base import StepInput
+from ..errors import ConfigError
+from ..limits.base import Limit
+from ..tasks.base import Task, Tick
+from ..tasks.primary import EndEffectorTask
+from .base import Method
 from .potential import SecondaryPotential
+from .registry import register_method
+from .solvers import CLOSED_FORM
 
-__all__ = ["GradientProjection", "damped_pseudo_inverse"]
+__all__ = ["GradientProjection", "ClosedLoopInverseKinematics", "damped_pseudo_inverse"]
 
 
 def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
@@ -16,46 +25,91 @@ def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
     return np.linalg.solve(J @ J.T + damping**2 * np.eye(m), J).T
 
 
-class GradientProjection:
-    """``qdot = J^+ v - alpha (I - J^+ J) grad z``.
+def primary_task(tasks: Sequence[Task]) -> EndEffectorTask:
+    """The end-effector task of a task list (the one the gradient methods project around)."""
+    for task in tasks:
+        if isinstance(task, EndEffectorTask):
+            return task
+    raise ValueError("the gradient-projection methods need an EndEffectorTask among the tasks")
 
-    GGPM (Eq. 23) takes the common commanded velocity ``v = xdot``; CLIK (Eq. 28) takes
-    ``v = xdot_d + K_P e``, the path's feed-forward velocity plus proportional feedback,
-    clipped to the same tip-speed limit. (The paper writes ``(J^+ J - I)`` with ``+alpha``:
-    the same projector with the opposite sign; both descend ``z``.)
+
+@register_method
+class GradientProjection(Method):
+    """GGPM, Eq. (23): ``qdot = J^+ v - alpha (I - J^+ J) grad z`` with ``v = xdot``, the
+    common commanded velocity.
+
+    (The paper writes ``(J^+ J - I)`` with ``+alpha``: the same projector with the opposite
+    sign; both descend ``z``.) The method reads only the end-effector task; the secondary
+    objectives are the potential ``z``.
 
     Args:
-        name: ``ggpm`` or ``clik``.
         potential: The secondary objective z.
         alpha: Step along ``-grad z`` [rad^2/s per unit of z].
         damping: ``rho`` of the pseudo-inverse [m].
-        kp: ``K_P`` [1/s] (CLIK only).
-        max_tip_speed: Clip of CLIK's commanded velocity [m/s].
     """
 
-    tasks: list = []
+    name = "ggpm"
+    closed_form_only = True
+    config_sections = ("gradient",)
 
-    def __init__(self, name: str, potential: SecondaryPotential, alpha: float, damping: float,
-                 kp: float = 10.0, max_tip_speed: float = np.inf) -> None:
-        self.name = name
+    def __init__(self, potential: SecondaryPotential, alpha: float, damping: float) -> None:
         self.potential = potential
         self.alpha = float(alpha)
         self.damping = float(damping)
-        self.kp = float(kp)
-        self.max_tip_speed = float(max_tip_speed)
-        self.tasks = []
 
-    def primary_velocity(self, step: StepInput) -> np.ndarray:
-        if self.name != "clik":
-            return step.xdot
-        v = step.xdot_feedforward + self.kp * step.error
-        speed = float(np.linalg.norm(v))
-        return v if speed <= self.max_tip_speed else v * (self.max_tip_speed / speed)
+    @classmethod
+    def from_config(cls, config, robot, tasks: list[Task]) -> "GradientProjection":
+        c, w, g = config.controller, config.weights, config.gradient
+        if c.solver != CLOSED_FORM:
+            raise ConfigError("controller.solver", f"{c.method} is a closed-form method; use solver {CLOSED_FORM!r}",
+                              config.source or None)
+        damping = g.damping if g.damping is not None else math.sqrt(w.damping / w.primary) if w.primary > 0 else 0.0
+        potential = SecondaryPotential(robot.lower, robot.upper, g.joint_limit_gain, g.obstacle_gain,
+                                       g.singularity_gain, influence=config.scene.obstacle_influence)
+        return cls._from_settings(potential, g.alpha, damping, config)
 
-    def step(self, step: StepInput) -> np.ndarray:
-        J = step.task_jacobian
+    @classmethod
+    def _from_settings(cls, potential, alpha, damping, config) -> "GradientProjection":
+        return cls(potential, alpha, damping)
+
+    def primary_velocity(self, task: EndEffectorTask, tick: Tick) -> np.ndarray:
+        """``v`` of the primary term: the common commanded velocity."""
+        return task.commanded_velocity(tick.state)
+
+    def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:
+        task = primary_task(tasks)
+        J = task.jacobian(tick.state)
         J_pinv = damped_pseudo_inverse(J, self.damping)
-        primary = J_pinv @ self.primary_velocity(step)
-        grad = self.potential.gradient(step)
+        primary = J_pinv @ self.primary_velocity(task, tick)
+        grad = self.potential.gradient(tick, J, task.space.rows)
         null_motion = grad - J_pinv @ (J @ grad)     # (I - J^+ J) grad z
         return primary - self.alpha * null_motion
+
+
+@register_method
+class ClosedLoopInverseKinematics(GradientProjection):
+    """CLIK, Eq. (28): GGPM with ``v = xdot_d + K_P e``, the path's feed-forward velocity
+    plus proportional feedback, clipped to the tip-speed limit.
+
+    Args:
+        potential, alpha, damping: As :class:`GradientProjection`.
+        kp: ``K_P`` [1/s].
+        max_tip_speed: Clip of the commanded velocity [m/s].
+    """
+
+    name = "clik"
+
+    def __init__(self, potential: SecondaryPotential, alpha: float, damping: float, kp: float = 10.0,
+                 max_tip_speed: float = np.inf) -> None:
+        super().__init__(potential, alpha, damping)
+        self.kp = float(kp)
+        self.max_tip_speed = float(max_tip_speed)
+
+    @classmethod
+    def _from_settings(cls, potential, alpha, damping, config) -> "ClosedLoopInverseKinematics":
+        return cls(potential, alpha, damping, config.gradient.kp, config.controller.max_tip_speed)
+
+    def primary_velocity(self, task: EndEffectorTask, tick: Tick) -> np.ndarray:
+        v = task.feedforward + self.kp * task.error(tick.state)
+        speed = float(np.linalg.norm(v))
+        return v if speed <= self.max_tip_speed else v * (self.max_tip_speed / speed)

@@ -20,24 +20,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..tasks.base import StepInput
+from ..robot import KinematicState
+from ..tasks.base import Tick
 
 __all__ = ["SecondaryPotential", "tip_jacobian_derivatives", "adjugate"]
 
 
-def tip_jacobian_derivatives(step: StepInput) -> np.ndarray:
-    """``dJ/dq_k`` of the task Jacobian for a serial chain, shape (n, m, n).
+def tip_jacobian_derivatives(state: KinematicState, rows: tuple[int, ...]) -> np.ndarray:
+    """``dJ/dq_k`` of the tip's position Jacobian rows ``rows``, for a serial chain, shape (n, m, n).
 
     Column j of the linear Jacobian is ``omega_j x (p_tip - p_j)`` for a revolute joint
     (the axis ``a_j`` with ``omega_j = 0`` for a prismatic one). Joint k upstream of j
     rotates both factors rigidly, so ``dJ_j/dq_k = omega_k x J_j`` for ``k <= j``; a joint
     downstream only moves the tip, so ``dJ_j/dq_k = omega_j x J_k`` for ``k > j``.
     """
-    jac = step.state.tip_jacobian                # (3, n)
-    omega = step.state.jacobian_world[3:]        # (3, n) angular columns
+    jac = state.tip_jacobian                     # (3, n)
+    omega = state.jacobian_world[3:]             # (3, n) angular columns
     n = jac.shape[1]
     lo, hi = _min_max_index(n)                   # (k, j) -> min(k, j), max(k, j)
-    rows = tuple(step.task_rows)
+    rows = tuple(rows)
     out = np.empty((n, len(rows), n))
     # The cross product written per component (np.cross's own formulas), only for the task rows.
     for r, row in enumerate(rows):
@@ -59,24 +60,10 @@ def _min_max_index(n: int) -> tuple[np.ndarray, np.ndarray]:
     return cached
 
 
-def tip_jacobian_derivatives_reference(step: StepInput) -> np.ndarray:
-    """:func:`tip_jacobian_derivatives` with ``np.cross`` on all three rows (the reference)."""
-    jac = step.state.tip_jacobian                # (3, n)
-    omega = step.state.jacobian_world[3:]        # (3, n) angular columns
-    n = jac.shape[1]
-    idx = np.arange(n)
-    lo = np.minimum.outer(idx, idx)              # (k, j) -> min(k, j)
-    hi = np.maximum.outer(idx, idx)
-    d = np.cross(omega.T[lo], jac.T[hi])         # (k, j, 3)
-    rows = list(step.task_rows)
-    return np.transpose(d, (0, 2, 1))[:, rows, :]  # (k, m, j)
-
-
-def _position_jacobian(step: StepInput) -> np.ndarray:
+def _position_jacobian(J: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
     """The position rows of the task Jacobian: the manipulability term measures them (for a
     pose task the rotation rows are left out)."""
-    J = step.task_jacobian
-    return J if J.shape[0] == len(step.task_rows) else J[:len(step.task_rows)]
+    return J if J.shape[0] == len(rows) else J[:len(rows)]
 
 
 def adjugate(A: np.ndarray) -> np.ndarray:
@@ -102,6 +89,7 @@ class SecondaryPotential:
         obstacle_gain: ``eta`` [m^2]: with clearance in metres the term is dimensionless.
         singularity_gain: ``k_s`` [1/m^2] for a planar task (manipulability has units m^m).
         singularity_eps: ``eps`` of the regularisation [m^m].
+        influence: ``d0`` of the obstacle term [m], from the obstacle surface.
     """
 
     lower: np.ndarray
@@ -110,6 +98,7 @@ class SecondaryPotential:
     obstacle_gain: float = 1e-5
     singularity_gain: float = 1.0
     singularity_eps: float = 1e-4
+    influence: float = 0.02
 
     def __post_init__(self) -> None:
         bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
@@ -121,46 +110,42 @@ class SecondaryPotential:
         object.__setattr__(self, "_span", np.where(bounded, np.where(bounded, self.upper, 1.0)
                                                    - np.where(bounded, self.lower, 0.0), 1.0))
 
-    def _bounded(self) -> np.ndarray:
-        """Joints with finite limits (continuous joints have none)."""
-        return self._limited
-
-    def _active(self, step: StepInput):
-        d0 = step.influence_distance
-        pairs = step.pairs
+    def _active(self, tick: Tick):
+        d0 = self.influence
+        pairs = tick.pairs
         if d0 <= 0 or not len(pairs):
             return pairs.select(np.zeros(len(pairs), bool))
         # A pair in contact has no finite potential; clamp its clearance (the loop has failed by then).
         return pairs.select(pairs.clearance < d0)
 
-    def value(self, step: StepInput) -> float:
-        """``z`` at the step's configuration."""
-        q = step.state.q
+    def value(self, tick: Tick, J: np.ndarray, rows: tuple[int, ...]) -> float:
+        """``z`` at the tick's configuration (``J``: the task Jacobian, ``rows``: its position rows)."""
+        q = tick.state.q
         z = self.joint_limit_gain * float(np.sum((((q - self._mid) / self._span)[self._limited]) ** 2))
-        active = self._active(step)
+        active = self._active(tick)
         if len(active):
             c = np.maximum(active.clearance, 1e-6)
-            z += self.obstacle_gain * float(np.sum((1 / c - 1 / step.influence_distance) ** 2))
-        J = _position_jacobian(step)
+            z += self.obstacle_gain * float(np.sum((1 / c - 1 / self.influence) ** 2))
+        J = _position_jacobian(J, rows)
         z -= self.singularity_gain * float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0) + self.singularity_eps**2))
         return z
 
-    def gradient(self, step: StepInput) -> np.ndarray:
+    def gradient(self, tick: Tick, J: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
         """``grad z`` with respect to q, shape (n,)."""
-        q = step.state.q
+        q = tick.state.q
         grad = 2 * self.joint_limit_gain * (q - self._mid) / self._span**2
         if not self._limited.all():
             grad[~self._limited] = 0.0   # a continuous joint has no limit to keep away from
-        active = self._active(step)
+        active = self._active(tick)
         if len(active):
             c = np.maximum(active.clearance, 1e-6)
             # dc/dq = u^T J_sc = -J_c, so d/dq eta (1/c - 1/d0)^2 = 2 eta (1/c - 1/d0) / c^2 * J_c.
-            coef = 2 * self.obstacle_gain * (1 / c - 1 / step.influence_distance) / c**2
-            grad += coef @ active.rows(step.state, step.task_rows)
+            coef = 2 * self.obstacle_gain * (1 / c - 1 / self.influence) / c**2
+            grad += coef @ active.rows(tick.state)
         if self.singularity_gain:
-            J = _position_jacobian(step)
+            J = _position_jacobian(J, rows)
             A = J @ J.T
-            dJ = tip_jacobian_derivatives(step)                # (n, m, n)
+            dJ = tip_jacobian_derivatives(tick.state, rows)    # (n, m, n)
             # d det(A) / dq_k = tr(adj(A) dA_k), dA_k = dJ_k J^T + J dJ_k^T.
             dA = np.einsum("kmn,pn->kmp", dJ, J)
             ddet = 2 * np.einsum("pm,kmp->k", adjugate(A), dA)

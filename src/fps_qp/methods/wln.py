@@ -2,41 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
-from ..errors import NoSolutionFound
-from ..limits import Bounds, JointPositionLimit, JointVelocityLimit, ObstacleDamper, combine_bounds
-from ..tasks.base import Objective, StepInput, Task
-from ..tasks.fused import fused_objective
-from .solvers import CLOSED_FORM, SolverProfile, solve_qp
-from .warm import make_warm_backend
+from ..errors import ConfigError, NoSolutionFound
+from ..limits.base import Limit, QpConstraints, gather_constraints
+from ..tasks.base import Task, Tick, assemble_objective
+from .base import Method
+from .registry import register_method
+from .solvers import CLOSED_FORM, SolverProfile, load_profile, solve_qp
 
-__all__ = ["WeightedLeastNorm", "solve_closed_form", "total_objective", "total_objective_reference"]
-
-
-def total_objective(tasks: list[Task], step: StepInput) -> Objective:
-    """Sum of the tasks' objectives: ``H = J^T W J + Jc^T Wc Jc + Jl^T Wl Jl + Ws``, ``c = J^T W xdot``."""
-    fused = fused_objective(tasks, step)   # the built-in tasks in one compiled call
-    if fused is not None:
-        return fused
-    n = step.state.q.size
-    H = np.zeros((n, n))
-    c = np.zeros(n)
-    for task in tasks:
-        task.add_qp_objective(step, H, c)
-    return Objective(H, c)
-
-
-def total_objective_reference(tasks: list[Task], step: StepInput) -> Objective:
-    """:func:`total_objective` from each task's own ``compute_qp_objective`` (the reference)."""
-    n = step.state.q.size
-    H = np.zeros((n, n))
-    c = np.zeros(n)
-    for task in tasks:
-        obj = task.compute_qp_objective(step)
-        H += obj.H
-        c += obj.c
-    return Objective(H, c)
+__all__ = ["WeightedLeastNorm", "solve_closed_form"]
 
 
 try:  # LAPACK's dgesv without np.linalg.solve's wrapping (the same routine: the same bits)
@@ -84,62 +61,59 @@ def solve_closed_form(H: np.ndarray, c: np.ndarray) -> np.ndarray:
         raise NoSolutionFound(CLOSED_FORM, f"H is singular ({err}); raise weights.damping") from err
 
 
-class WeightedLeastNorm:
-    """``qdot = H^{-1} J^T W xdot`` (Eq. 22), or the QP of Eq. (19) with hard limits.
+@register_method
+class WeightedLeastNorm(Method):
+    """``qdot = H^{-1} J^T W xdot`` (Eq. 22), or the QP of Eq. (19) with the hard limits.
 
     Args:
-        tasks: The weighted tasks (primary first).
-        profile: A QP backend profile, or None for the closed form.
-        position_limit: Hard joint position bounds (QP only).
-        velocity_limit: Hard joint velocity bounds (QP only).
-        damper: Obstacle velocity-damper inequalities (QP only).
+        profile: A QP backend profile, or None for the closed form (which takes no limits).
     """
 
     name = "wln"
 
-    def __init__(self, tasks: list[Task], profile: SolverProfile | None = None,
-                 position_limit: JointPositionLimit | None = None,
-                 velocity_limit: JointVelocityLimit | None = None,
-                 damper: ObstacleDamper | None = None) -> None:
-        if profile is None and (position_limit or velocity_limit or damper):
-            raise ValueError("hard limits need a QP solver; the closed form cannot enforce them")
-        self.tasks = tasks
+    def __init__(self, profile: SolverProfile | None = None) -> None:
         self.profile = profile
-        self.position_limit = position_limit
-        self.velocity_limit = velocity_limit
-        self.damper = damper
         self._warm = None   # the warm backend (profile.warm), built at the first QP step
+        #: The constraints of the last QP solve (what ``Step.active`` reads), or None.
+        self.last_constraints: QpConstraints | None = None
+
+    @classmethod
+    def from_config(cls, config, robot, tasks: list[Task]) -> "WeightedLeastNorm":
+        solver = config.controller.solver
+        return cls(None if solver == CLOSED_FORM else load_profile(solver))
 
     @property
     def solver_name(self) -> str:
         return CLOSED_FORM if self.profile is None else self.profile.name
 
-    def warm_up(self, step: StepInput) -> None:
-        """Assemble one objective (no solve, no state change): compiles the fused kernel."""
-        total_objective(self.tasks, step)
+    @property
+    def uses_limits(self) -> bool:
+        return self.profile is not None
 
-    def step(self, step: StepInput) -> np.ndarray:
-        H, c = total_objective(self.tasks, step)
+    def warm_up(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
+        """Assemble one objective (no solve, no state change): compiles the task kernels."""
+        assemble_objective(list(tasks), tick)
+
+    def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:
+        H, c = assemble_objective(list(tasks), tick)
         if self.profile is None:
+            if limits:
+                raise ConfigError("controller.solver", "hard limits need a QP solver; the closed form cannot "
+                                  "enforce them")
             return solve_closed_form(H, c)
-        bounds = combine_bounds(
-            self.position_limit.compute_qp_bounds(step) if self.position_limit else None,
-            self.velocity_limit.compute_qp_bounds(step) if self.velocity_limit else None)
-        G = h = None
-        if self.damper is not None:
-            G, h = self.damper.compute_qp_inequalities(step)
-        lb, ub = (bounds.lb, bounds.ub) if isinstance(bounds, Bounds) else (None, None)
+        cons = self.last_constraints = gather_constraints(limits, tick)
         if self.profile.warm:
-            if G is not None and G.shape[0] == 0:
-                G = h = None
             if self._warm is None or self._warm.name != self.profile.name:
+                from .warm import make_warm_backend
+
                 self._warm = make_warm_backend(self.profile.name, self.profile.settings)
-            qdot = self._warm.solve(H, c, G, h, lb, ub)
+            qdot = self._warm.solve(H, c, cons.G, cons.h, cons.lb, cons.ub)
         else:
-            qdot = solve_qp(self.profile, H, c, G, h, lb, ub)
+            qdot = solve_qp(self.profile, H, c, cons.G, cons.h, cons.lb, cons.ub)
         # A backend's own feasibility tolerance (1e-6 for first-order ones) must not let a
         # hard bound slip: the box is exact, so project a valid solution onto it (a
-        # non-finite or misshapen one is left for the loop to report).
+        # non-finite or misshapen one is left for the controller to report).
+        lb, ub = cons.lb, cons.ub
         if lb is None or qdot.shape != lb.shape or not np.all(np.isfinite(qdot)):
             return qdot
         return np.minimum(np.maximum(qdot, lb), ub)

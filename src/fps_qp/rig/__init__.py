@@ -10,8 +10,10 @@ The layers, bottom up:
 - :mod:`~fps_qp.rig.driver`: AX-12 operations (ping, registers, SYNC WRITE of goals);
 - :mod:`~fps_qp.rig.trajectory`: ``trajectory.csv``, limit checks, resampling;
 - :mod:`~fps_qp.rig.player`: :func:`play`, the stream with its safety stops;
+- :mod:`~fps_qp.rig.log`: ``rig_log.csv``, commanded against measured;
 - :mod:`~fps_qp.rig.commissioning`: ``rig scan`` and ``rig set-id``;
 - :mod:`~fps_qp.rig.virtual`: :class:`VirtualRig`, AX-12 servos on a pty;
+- :mod:`~fps_qp.rig.servo_model`: one simulated AX-12 (control table, instructions);
 - :mod:`~fps_qp.rig.cli`: the subcommands.
 """
 

@@ -118,6 +118,10 @@ class FpsScheduler:
             self._change(self.settings.when_slow == "decrease", iteration, waypoint)
             self.counter = 0
 
+    def restart_count(self) -> None:
+        """A new target: its count starts from zero (a no-op right after a reached one)."""
+        self.counter = 0
+
     def on_waypoint_reached(self, iteration: int, waypoint: int) -> None:
         """Alg. 5 lines 20-24: change the weights "for fast" below ``min_count``, reset."""
         if self.counter < self.settings.min_count:

@@ -1,6 +1,6 @@
-"""The weighted tasks of Eq. (19): one primary and three secondary."""
+"""The weighted tasks of Eq. (19): one primary and three secondary, and the task protocol."""
 
-from .base import Objective, StepInput, Task
+from .base import Objective, Task, Tick, assemble_objective
 from .damping import DampingTask
 from .joint_limits import JointLimitTask, joint_limit_weights
 from .obstacles import ObstacleTask, obstacle_activation
@@ -8,8 +8,9 @@ from .primary import EndEffectorTask
 
 __all__ = [
     "Objective",
-    "StepInput",
     "Task",
+    "Tick",
+    "assemble_objective",
     "EndEffectorTask",
     "DampingTask",
     "JointLimitTask",

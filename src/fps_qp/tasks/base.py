@@ -1,4 +1,11 @@
-"""What every task reads in one iteration, and what it returns."""
+"""The task protocol: what one control tick reads, and the objective a task returns.
+
+The shape is the one Pink and mink use: a task owns its error and Jacobian and returns its
+term of the QP objective, ``1/2 qdot^T H qdot - c^T qdot``; the method sums the terms of a
+list of tasks. A task written outside fps-qp needs only :meth:`Task.compute_qp_objective`.
+The built-in tasks also add their terms in place through a compiled kernel
+(:meth:`Task.add_qp_objective`): the same equation, evaluated without temporaries.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +17,7 @@ import numpy as np
 from ..geometry import ObstaclePairs
 from ..robot import KinematicState
 
-__all__ = ["Objective", "StepInput", "Task"]
+__all__ = ["Objective", "Task", "Tick", "assemble_objective"]
 
 
 class Objective(NamedTuple):
@@ -21,29 +28,23 @@ class Objective(NamedTuple):
 
 
 @dataclass(frozen=True)
-class StepInput:
-    """Everything one iteration's solve reads, computed once per iteration by the loop.
+class Tick:
+    """What every task and limit reads in one control tick, computed once by the controller.
 
     Attributes:
-        state: Kinematics of the current configuration.
+        state: Kinematics of the configuration (Pinocchio's pass, the link points, Jacobians).
         pairs: Every (link, obstacle) pair with its closest point and clearance.
-        task_jacobian: End-effector Jacobian restricted to the task rows, shape (m, n).
-        error: ``x_d - x`` in the task rows [m], shape (m,).
-        xdot: Commanded end-effector velocity [m/s], shape (m,) (the common rule).
-        xdot_feedforward: The path's own velocity at the waypoint [m/s], shape (m,) (CLIK).
-        dt: Integration step [s].
-        influence_distance: ``d0`` of the obstacle task [m], from the obstacle surface.
+        dt: Length of this tick [s].
     """
 
     state: KinematicState
     pairs: ObstaclePairs
-    task_jacobian: np.ndarray
-    error: np.ndarray
-    xdot: np.ndarray
-    xdot_feedforward: np.ndarray
     dt: float
-    influence_distance: float
-    task_rows: tuple[int, ...] = (0, 1)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.state.q.size
 
 
 class Task:
@@ -61,20 +62,38 @@ class Task:
         self.base_weight = float(weight)
         self.weight = float(weight)
 
-    def compute_qp_objective(self, step: StepInput) -> Objective:
-        """This task's contribution to ``H`` and ``c``."""
-        raise NotImplementedError
+    def compute_qp_objective(self, tick: Tick) -> Objective:
+        """This task's ``H`` (n x n) and ``c`` (n,) at the tick's configuration."""
+        raise NotImplementedError(f"{type(self).__name__} must define compute_qp_objective")
 
-    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
+    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         """Add this task's ``H`` and ``c`` into the given arrays, in place.
 
-        The same sums as adding :meth:`compute_qp_objective`, without allocating the
-        task's own n x n matrix: the built-in tasks override it with a lean version that
-        the tests hold to :meth:`compute_qp_objective`.
+        The generic path adds :meth:`compute_qp_objective`; the built-in tasks override it
+        with their compiled kernel, and their :meth:`compute_qp_objective` calls it on zeros.
         """
-        obj = self.compute_qp_objective(step)
-        H += obj.H
-        c += obj.c
+        H_task, c_task = self.compute_qp_objective(tick)
+        H += H_task
+        c += c_task
+
+    def _objective_from_kernel(self, tick: Tick) -> Objective:
+        """:meth:`compute_qp_objective` of a task whose kernel is :meth:`add_qp_objective`."""
+        n = tick.n
+        H = np.zeros((n, n))
+        c = np.zeros(n)
+        self.add_qp_objective(tick, H, c)
+        return Objective(H, c)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(weight={self.weight:g})"
+
+
+def assemble_objective(tasks: list[Task], tick: Tick) -> Objective:
+    """Sum of the tasks' terms, Eq. (19): ``H = J^T W J + Jc^T Wc Jc + Jl^T Wl Jl + Ws``,
+    ``c = J^T W xdot`` for the built-in tasks, in list order."""
+    n = tick.n
+    H = np.zeros((n, n))
+    c = np.zeros(n)
+    for task in tasks:
+        task.add_qp_objective(tick, H, c)
+    return Objective(H, c)

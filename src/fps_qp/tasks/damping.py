@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Objective, StepInput, Task
+from ..compiled import jit
+from .base import Objective, Task, Tick
+
+__all__ = ["DampingTask"]
+
+
+@jit
+def damping_terms(weight, H):  # pragma: no cover - compiled
+    """``H += ws I`` (Eq. 8)."""
+    for i in range(H.shape[0]):
+        H[i, i] += weight
 
 
 class DampingTask(Task):
@@ -16,9 +26,8 @@ class DampingTask(Task):
 
     name = "damping"
 
-    def compute_qp_objective(self, step: StepInput) -> Objective:
-        n = step.state.q.size
-        return Objective(self.weight * np.eye(n), np.zeros(n))
+    def compute_qp_objective(self, tick: Tick) -> Objective:
+        return self._objective_from_kernel(tick)
 
-    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
-        H.flat[::H.shape[0] + 1] += self.weight
+    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+        damping_terms(self.weight, H)

@@ -2,30 +2,46 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .base import Objective, StepInput, Task
+from ..compiled import jit
+from .base import Objective, Task, Tick
+
+__all__ = ["JointLimitTask", "joint_limit_weights"]
+
+
+@jit
+def joint_limit_terms(q, lower, upper, margin, peak, H):  # pragma: no cover - compiled
+    """``H[i, i] += W_li`` of Eq. (10) for every joint.
+
+    ``W_li`` is 0 inside ``[q_min + rho, q_max - rho]``, a cosine ramp up to ``peak`` at the
+    limit, ``peak`` beyond it (the ramp variable is 1 in the free zone, 0 at or past a limit).
+    A continuous joint (infinite limits) stays in the free zone.
+    """
+    for i in range(q.shape[0]):
+        from_lower = min(max((q[i] - lower[i]) / margin, 0.0), 1.0)
+        from_upper = min(max((upper[i] - q[i]) / margin, 0.0), 1.0)
+        ramp = min(from_lower, from_upper)
+        H[i, i] += 0.5 * peak * (1.0 + math.cos(math.pi * ramp))
 
 
 def joint_limit_weights(q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                        margin: float | np.ndarray, peak: float) -> np.ndarray:
-    """Eq. (10): per-joint weight, 0 inside ``[q_min + rho, q_max - rho]``, a cosine ramp
-    up to ``peak`` at the limit, ``peak`` beyond it.
+                        margin: float, peak: float) -> np.ndarray:
+    """Eq. (10): the per-joint weight ``W_li``, shape (n,) (the diagonal of the task's H).
 
     Args:
         q: Joint positions [rad], shape (n,).
         lower, upper: Limits [rad], shape (n,).
         margin: ``rho`` [rad], > 0: width of the ramp.
         peak: ``W_W``: the weight at and beyond the limit.
-
-    Returns:
-        ``W_li``, shape (n,).
     """
-    # Distance into the ramp from its inner edge, 0 in the free zone, >= margin past a limit.
-    from_lower = np.clip((q - lower) / margin, 0.0, 1.0)
-    from_upper = np.clip((upper - q) / margin, 0.0, 1.0)
-    ramp = np.minimum(from_lower, from_upper)  # 1 in the free zone, 0 at or past a limit
-    return 0.5 * peak * (1.0 + np.cos(np.pi * ramp))
+    q = np.ascontiguousarray(q, dtype=float).reshape(-1)
+    H = np.zeros((q.size, q.size))
+    joint_limit_terms(q, np.broadcast_to(np.asarray(lower, dtype=float), q.shape).copy(),
+                      np.broadcast_to(np.asarray(upper, dtype=float), q.shape).copy(), float(margin), float(peak), H)
+    return np.diag(H).copy()
 
 
 class JointLimitTask(Task):
@@ -41,19 +57,12 @@ class JointLimitTask(Task):
 
     def __init__(self, weight: float, lower: np.ndarray, upper: np.ndarray, margin: float) -> None:
         super().__init__(weight)
-        self.lower = np.asarray(lower, dtype=float)
-        self.upper = np.asarray(upper, dtype=float)
+        self.lower = np.ascontiguousarray(lower, dtype=float)
+        self.upper = np.ascontiguousarray(upper, dtype=float)
         self.margin = float(margin)
 
-    def compute_qp_objective(self, step: StepInput) -> Objective:
-        w = joint_limit_weights(step.state.q, self.lower, self.upper, self.margin, self.weight)
-        return Objective(np.diag(w), np.zeros(w.size))
+    def compute_qp_objective(self, tick: Tick) -> Objective:
+        return self._objective_from_kernel(tick)
 
-    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
-        q = step.state.q
-        # Every joint at least the margin inside both limits: every weight is exactly 0
-        # (the ramp is 1 and cos(pi) = -1), so there is nothing to add.
-        if min(float((q - self.lower).min()), float((self.upper - q).min())) >= self.margin:
-            return
-        w = joint_limit_weights(q, self.lower, self.upper, self.margin, self.weight)
-        H.flat[::H.shape[0] + 1] += w
+    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+        joint_limit_terms(tick.state.q, self.lower, self.upper, self.margin, self.weight, H)

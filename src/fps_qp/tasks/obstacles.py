@@ -2,55 +2,92 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .base import Objective, StepInput, Task
+from ..compiled import jit
+from ..geometry import rows_kernel
+from .base import Objective, Task, Tick
+
+__all__ = ["ObstacleTask", "obstacle_activation"]
+
+
+@jit
+def _activation(clearance, influence):  # pragma: no cover - compiled
+    ratio = min(max(clearance / influence, 0.0), 1.0)
+    return 0.5 * (1.0 + math.cos(math.pi * ratio))
+
+
+@jit
+def obstacle_terms(jw, support, point, normal, link, clearance, weight, influence, H):  # pragma: no cover
+    """``H += Jc^T Wc Jc`` over the pairs inside ``d0`` (Eq. 16, ``xdot_c = 0``).
+
+    Each active pair's row ``J_ci = -u_i^T J_{s_ci}`` is weighted by ``wc`` times the
+    activation of Eq. (10)'s shape: 1 at contact, 0 at ``d0``.
+    """
+    if influence <= 0.0:
+        return
+    count = 0
+    for p in range(clearance.shape[0]):
+        if clearance[p] < influence:
+            count += 1
+    if count == 0:
+        return
+    n = H.shape[0]
+    index = np.empty(count, dtype=np.int64)
+    w = np.empty(count)
+    k = 0
+    for p in range(clearance.shape[0]):
+        if clearance[p] < influence:
+            index[k] = p
+            w[k] = weight * _activation(clearance[p], influence)
+            k += 1
+    rows = np.empty((count, n))
+    rows_kernel(jw, point, normal, link, index, support, rows)
+    for a in range(n):
+        for b in range(n):
+            acc = 0.0
+            for k in range(count):
+                acc += rows[k, a] * (w[k] * rows[k, b])
+            H[a, b] += acc
 
 
 def obstacle_activation(clearance: np.ndarray, influence: float) -> np.ndarray:
-    """Smooth activation of a pair, the shape of Eq. (10): 1 at contact, 0 at ``d0``.
+    """The activation of each pair: 1 at contact, 0 at ``influence`` (``d0``) and beyond.
 
     Args:
         clearance: Distance from the obstacle surface [m].
         influence: ``d0`` [m], > 0.
     """
-    ratio = np.clip(clearance / influence, 0.0, 1.0)
-    return 0.5 * (1.0 + np.cos(np.pi * ratio))
+    return np.array([_activation(float(c), float(influence)) for c in np.ravel(clearance)]).reshape(np.shape(clearance))
 
 
 class ObstacleTask(Task):
     """``(Jc qdot)^T Wc (Jc qdot)`` over the pairs inside ``d0``, ``xdot_c = 0`` (Eq. 22).
 
-    Each active pair contributes the row ``J_ci = -u_i^T J_{s_ci}`` (Eq. 16) weighted by
-    ``wc * activation(clearance)``. With ``xdot_c = 0`` this slows a link's motion along the
-    obstacle normal in both directions: it brakes an approach but never pushes away.
+    With ``xdot_c = 0`` this slows a link's motion along the obstacle normal in both
+    directions: it brakes an approach but never pushes away.
 
     Args:
         weight: ``wc`` [1/m^2]. The paper's 20 per mm^2 is 2e7 per m^2.
+        influence: ``d0`` [m], measured from the obstacle surface: a pair is active below it.
     """
 
     name = "obstacle"
 
-    def compute_qp_objective(self, step: StepInput) -> Objective:
-        n = step.state.q.size
-        d0 = step.influence_distance
-        if d0 <= 0 or not len(step.pairs):
-            return Objective(np.zeros((n, n)), np.zeros(n))
-        active = step.pairs.select(step.pairs.clearance < d0)
-        if not len(active):
-            return Objective(np.zeros((n, n)), np.zeros(n))
-        rows = active.rows(step.state, step.task_rows)
-        w = self.weight * obstacle_activation(active.clearance, d0)
-        return Objective(rows.T @ (w[:, None] * rows), np.zeros(n))
+    def __init__(self, weight: float, influence: float) -> None:
+        super().__init__(weight)
+        self.influence = float(influence)
 
-    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
-        d0 = step.influence_distance
-        pairs = step.pairs
-        if d0 <= 0 or not len(pairs):
+    def compute_qp_objective(self, tick: Tick) -> Objective:
+        return self._objective_from_kernel(tick)
+
+    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+        pairs = tick.pairs
+        if not len(pairs):
             return
-        idx = np.flatnonzero(pairs.clearance < d0)
-        if not idx.size:
-            return
-        rows = pairs.rows_of(idx, step.state, step.task_rows)
-        w = self.weight * obstacle_activation(pairs.clearance[idx], d0)
-        H += rows.T @ (w[:, None] * rows)
+        state = tick.state
+        obstacle_terms(state.jacobian_world, state.support, pairs.point, pairs.normal,
+                       np.ascontiguousarray(pairs.link, dtype=np.int64),
+                       pairs.clearance, self.weight, self.influence, H)

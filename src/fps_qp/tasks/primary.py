@@ -1,42 +1,98 @@
-"""The primary task: the end-effector follows the commanded velocity."""
+"""The primary task: the end-effector tracks a target (Sec. 3.1, the first term of Eq. 19)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .base import Objective, StepInput, Task
+from ..compiled import jit
+from ..robot import KinematicState
+from ..task_space import TaskSpace
+from .base import Objective, Task, Tick
+
+__all__ = ["EndEffectorTask"]
+
+
+@jit
+def primary_terms(J, axes, xdot, weight, H, c):  # pragma: no cover - compiled
+    """``H += w J^T A J`` and ``c += w J^T A xdot`` with ``A = diag(axes)``."""
+    m, n = J.shape
+    for a in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += (axes[r] * J[r, a]) * xdot[r]
+        c[a] += weight * acc
+        for b in range(n):
+            acc = 0.0
+            for r in range(m):
+                acc += (axes[r] * J[r, a]) * J[r, b]
+            H[a, b] += weight * acc
 
 
 class EndEffectorTask(Task):
-    """``(J qdot - xdot)^T W (J qdot - xdot)`` with ``W = w diag(a)`` (first term of Eq. 19).
+    """``(J qdot - xdot)^T W (J qdot - xdot)`` with ``W = w diag(a)``, tracking a target.
+
+    The task owns its target, its error ``e = x_d - x`` (:class:`~fps_qp.task_space.TaskSpace`:
+    the plane, the 3-D position or the pose), its Jacobian and the commanded velocity, the
+    common rule ``xdot = K e`` clipped to ``max_tip_speed`` (and for a pose, the angular part
+    to the task space's ``max_angular_speed``).
 
     Args:
         weight: ``w`` [1/m^2]. The paper's 0.1 per mm^2 is 1e5 per m^2.
+        space: What the end-effector controls (planar by default, the paper's task).
         axes: ``a``, one factor per task row (x, y[, z][, rx, ry, rz]); None is ``I``, the
             paper's ``W = w I``. The rotation rows' factors turn ``w`` into 1/rad^2.
+        gain: ``K`` [1/s].
+        max_tip_speed: Clip of the commanded linear velocity [m/s].
     """
 
     name = "primary"
 
-    def __init__(self, weight: float, axes: np.ndarray | None = None) -> None:
+    def __init__(self, weight: float, space: TaskSpace | None = None, axes: np.ndarray | None = None,
+                 gain: float = 10.0, max_tip_speed: float = 0.5) -> None:
         super().__init__(weight)
-        self.axes = None if axes is None else np.asarray(axes, dtype=float)
+        self.space = space or TaskSpace()
+        dim = self.space.dim
+        self.axes = np.ones(dim) if axes is None else np.ascontiguousarray(axes, dtype=float)
+        if self.axes.shape != (dim,):
+            raise ValueError(f"weights.task_axes has {self.axes.size} values; the {self.space.kind} task has "
+                             f"{dim} rows")
+        self.gain = float(gain)
+        self.max_tip_speed = float(max_tip_speed)
+        self.target: np.ndarray | None = None
+        self.feedforward = np.zeros(dim)
+        self._error_of: tuple[KinematicState, np.ndarray] | None = None
 
-    def _weighted(self, J: np.ndarray) -> np.ndarray:
-        """``diag(a) J`` (``J`` itself when ``a`` is None)."""
-        if self.axes is None:
-            return J
-        if self.axes.size != J.shape[0]:
-            raise ValueError(f"weights.task_axes has {self.axes.size} values; the task has {J.shape[0]} rows")
-        return self.axes[:, None] * J
+    def set_target(self, target: np.ndarray, feedforward: np.ndarray | None = None) -> None:
+        """Track ``target`` (a row of the task's width: x, y[, z][, qx, qy, qz, qw]) with the
+        optional feed-forward velocity [m/s] (CLIK's ``xdot_d``)."""
+        self.target = np.asarray(target, dtype=float)
+        self.feedforward = np.zeros(self.space.dim) if feedforward is None else np.asarray(feedforward, dtype=float)
+        self._error_of = None
 
-    def compute_qp_objective(self, step: StepInput) -> Objective:
-        J = step.task_jacobian
-        AJ = self._weighted(J)
-        return Objective(self.weight * (AJ.T @ J), self.weight * (AJ.T @ step.xdot))
+    def error(self, state: KinematicState) -> np.ndarray:
+        """``x_d - x`` in the task rows (for a pose ``(p_d - p, log3(R_d R^T))``), computed
+        once per state."""
+        cached = self._error_of
+        if cached is not None and cached[0] is state:
+            return cached[1]
+        if self.target is None:
+            raise ValueError("the end-effector task has no target (call set_target)")
+        error = self.space.error(state, self.target)
+        self._error_of = (state, error)
+        return error
 
-    def add_qp_objective(self, step: StepInput, H: np.ndarray, c: np.ndarray) -> None:
-        J = step.task_jacobian
-        AJ = self._weighted(J)
-        H += self.weight * (AJ.T @ J)
-        c += self.weight * (AJ.T @ step.xdot)
+    def jacobian(self, state: KinematicState) -> np.ndarray:
+        """The task Jacobian, shape (dim, n)."""
+        return self.space.jacobian(state)
+
+    def commanded_velocity(self, state: KinematicState) -> np.ndarray:
+        """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
+        return self.space.commanded(self.error(state), self.gain, self.max_tip_speed)
+
+    def compute_qp_objective(self, tick: Tick) -> Objective:
+        return self._objective_from_kernel(tick)
+
+    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+        state = tick.state
+        primary_terms(np.ascontiguousarray(self.jacobian(state)), self.axes, self.commanded_velocity(state),
+                      self.weight, H, c)

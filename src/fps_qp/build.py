@@ -1,0 +1,217 @@
+"""From a config to the objects of one run: robot, scene, tasks, limits, method, controller.
+
+Every way of running fps-qp (``fps-qp run``, :func:`fps_qp.run`, the harness,
+:meth:`fps_qp.Controller.from_config`) builds through these functions, so a key means the
+same thing everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import numpy as np
+
+from .config import MAX_LINKS, Config
+from .controller import Controller
+from .errors import ConfigError, UrdfError
+from .faults import capsule_pairs
+from .limits import JointPositionLimit, JointVelocityLimit, Limit, ObstacleDamper
+from .methods.registry import get_method
+from .robot import Robot, bundled_urdf
+from .scene import Obstacle, Scene
+from .task_space import TaskSpace
+from .tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask, Task
+
+__all__ = ["build_controller", "build_limits", "build_obstacle_pairs", "build_robot", "build_scene", "build_task_space",
+           "build_tasks", "initial_configuration"]
+
+
+def build_robot(config: Config) -> Robot:
+    """The arm the config names, with its link radii.
+
+    Raises:
+        ConfigError: The URDF is missing, does not load, lacks the end-effector frame, or a
+            locked joint or a link radius does not fit it.
+    """
+    rc = config.robot
+    file = config.source or None
+    locked = dict(rc.locked_joints or {})
+    try:
+        if rc.planar_chain is not None:
+            pc = rc.planar_chain
+            robot = Robot.planar_chain(pc.links, pc.link_length, pc.joint_limit_deg)
+            if (rc.end_effector or "tip") != "tip" or locked:
+                robot = Robot(robot.model, rc.end_effector or "tip", robot.source, locked_q=locked)
+        elif rc.example_robot_data is not None:
+            robot = Robot.from_example_robot_data(rc.example_robot_data, rc.end_effector, locked_q=locked)
+        else:
+            path = Path(rc.urdf)
+            if not path.is_absolute() and config.source:
+                path = Path(config.source).resolve().parent / path
+            if not path.is_file() and bundled_urdf(rc.urdf) is not None:
+                path = bundled_urdf(rc.urdf)
+            if path.is_file():
+                _precheck_urdf(path, file)
+            robot = Robot.from_urdf(path, rc.end_effector or "tip", locked_q=locked)
+    except UrdfError as err:
+        text = str(err)
+        if text.startswith("robot.locked_joints: "):
+            raise ConfigError("robot.locked_joints", text.split(": ", 1)[1], file) from err
+        source = ("robot.example_robot_data" if rc.example_robot_data is not None else
+                  "robot.urdf" if rc.urdf is not None else "robot.planar_chain")
+        key = "robot.end_effector" if "no frame named" in text else source
+        raise ConfigError(key, text, file) from err
+    if rc.link_radii is not None:
+        radii = np.asarray(rc.link_radii, dtype=float)
+        if radii.size not in (1, robot.n):
+            raise ConfigError("robot.link_radii", f"needs one value per link ({robot.n}) or one for all, "
+                              f"got {radii.size}", file)
+        robot.link_radii = np.broadcast_to(radii, (robot.n,)).copy()
+    return robot
+
+
+def build_obstacle_pairs(config: Config, robot: Robot, scene: Scene):
+    """``state -> ObstaclePairs``: capsules around the links (``robot.collision: capsules``)
+    or the URDF's collision geometry through coal (``urdf``), called right after
+    ``robot.state`` (it reuses that pass's placements).
+
+    Raises:
+        ConfigError: ``urdf`` for a model without collision geometry (or its meshes).
+    """
+    if config.robot.collision == "capsules":
+        return capsule_pairs(robot, scene)
+    from .collision import ExactDistances
+
+    try:
+        exact = ExactDistances.from_robot(robot, scene.obstacles)
+    except UrdfError as err:
+        raise ConfigError("robot.collision", str(err), config.source or None) from err
+    return lambda state: exact.pairs(robot.pinocchio_q(state.q), robot.data, kinematics_done=True)
+
+
+def build_task_space(config: Config, robot: Robot) -> TaskSpace:
+    """The task space: ``controller.task``, or for ``auto`` planar for a planar arm, else
+    position.
+
+    Raises:
+        ConfigError: The goal's size does not fit the task.
+    """
+    c = config.controller
+    file = config.source or None
+    goal = config.scene.goal
+    kind = c.task
+    if kind == "auto":
+        kind = "planar" if robot.is_planar else "position"
+    want = 2 if kind == "planar" else 3
+    if len(goal) != want:
+        raise ConfigError("scene.goal", f"the {kind} task needs {want} values "
+                          f"({'x, y' if want == 2 else 'x, y, z'}), got {len(goal)}"
+                          + (f" (controller.task: auto picks {kind} for this arm)" if c.task == "auto" else ""),
+                          file)
+    if kind == "planar":
+        for i, o in enumerate(config.scene.obstacles):
+            if o.shape != "cylinder":
+                raise ConfigError(f"scene.obstacles[{i}].shape", "a planar task takes vertical cylinders only "
+                                  "(a sphere needs controller.task: position or pose)", file)
+    if config.scene.goal_orientation is not None and kind != "pose":
+        raise ConfigError("scene.goal_orientation", f"is for controller.task: pose (the task is {kind})", file)
+    axes = config.weights.task_axes
+    if axes is not None and len(axes) != TaskSpace(kind).dim:
+        raise ConfigError("weights.task_axes", f"the {kind} task has {TaskSpace(kind).dim} rows, got {len(axes)} values",
+                          file)
+    return TaskSpace(kind, math.radians(c.orientation_tolerance_deg), c.max_tip_angular_speed)
+
+
+def _precheck_urdf(path: Path, file: str | None) -> None:
+    """Reject what is not a URDF document before the C++ parser sees it (it prints to stderr)."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except ElementTree.ParseError as err:
+        raise ConfigError("robot.urdf", f"{path}: does not load as URDF (not well-formed XML: {err})", file) from err
+    except OSError as err:
+        raise ConfigError("robot.urdf", f"{path}: cannot be read ({err.strerror or err})", file) from err
+    if root.tag != "robot":
+        raise ConfigError("robot.urdf", f"{path}: does not load as URDF (the root element is <{root.tag}>, "
+                          "not <robot>)", file)
+    movable = [j for j in root.iter("joint") if j.get("type") not in ("fixed", None)]
+    if len(movable) > MAX_LINKS:
+        raise ConfigError("robot.urdf", f"{path}: {len(movable)} movable joints; fps-qp takes at most {MAX_LINKS}",
+                          file)
+
+
+def initial_configuration(config: Config, robot: Robot) -> np.ndarray:
+    """``robot.initial_q_deg`` in radians, checked against the joint count and limits."""
+    file = config.source or None
+    if config.robot.initial_q_deg is None:
+        return np.clip(np.zeros(robot.n), robot.lower, robot.upper)
+    q = np.radians(np.asarray(config.robot.initial_q_deg, dtype=float))
+    if q.size != robot.n:
+        raise ConfigError("robot.initial_q_deg", f"needs one value per joint ({robot.n}), got {q.size}", file)
+    outside = np.flatnonzero((q < robot.lower - 1e-12) | (q > robot.upper + 1e-12))
+    if outside.size:
+        i = int(outside[0])
+        raise ConfigError("robot.initial_q_deg",
+                          f"{robot.joint_names[i]} = {math.degrees(q[i]):g} deg is outside its limits "
+                          f"[{math.degrees(robot.lower[i]):g}, {math.degrees(robot.upper[i]):g}] deg", file)
+    return q
+
+
+def build_scene(config: Config) -> Scene:
+    """The scene the config names."""
+    sc = config.scene
+    return Scene(goal=np.array(sc.goal),
+                 obstacles=tuple(Obstacle(np.array(o.center), o.radius, o.shape) for o in sc.obstacles),
+                 obstacle_influence=sc.obstacle_influence,
+                 goal_orientation=None if sc.goal_orientation is None else np.array(sc.goal_orientation))
+
+
+def build_tasks(config: Config, robot: Robot, space: TaskSpace) -> list[Task]:
+    """Eq. (19)'s tasks, in the order their terms are summed: primary, obstacle, joint
+    limits, damping."""
+    c, w = config.controller, config.weights
+    axes = None if w.task_axes is None else np.array(w.task_axes, dtype=float)
+    return [EndEffectorTask(w.primary, space, axes, c.gain, c.max_tip_speed),
+            ObstacleTask(w.obstacle, config.scene.obstacle_influence),
+            JointLimitTask(w.joint_limit, robot.lower, robot.upper, math.radians(w.joint_limit_margin_deg)),
+            DampingTask(w.damping)]
+
+
+def build_limits(config: Config, robot: Robot) -> list[Limit]:
+    """The hard limits the config switches on: joint position box, joint speed box, obstacle
+    velocity dampers (folded in this order)."""
+    c = config.controller
+    limits: list[Limit] = []
+    if c.hard_joint_limits:
+        limits.append(JointPositionLimit(robot.lower, robot.upper, robot.joint_names))
+    if c.max_joint_speed:
+        limits.append(JointVelocityLimit(c.max_joint_speed, robot.n, robot.joint_names))
+    if c.obstacle_dampers:
+        limits.append(ObstacleDamper(c.damper_gain, c.safety_distance, c.damper_influence, c.dt))
+    return limits
+
+
+def build_controller(config: Config) -> Controller:
+    """The :class:`~fps_qp.controller.Controller` of a config (its target: ``scene.goal``).
+
+    Raises:
+        ConfigError: Input that cannot run at all.
+    """
+    robot = build_robot(config)
+    q0 = initial_configuration(config, robot)
+    scene = build_scene(config)
+    space = build_task_space(config, robot)
+    tasks = build_tasks(config, robot, space)
+    try:
+        method_class = get_method(config.controller.method)
+    except KeyError as err:
+        raise ConfigError("controller.method", str(err.args[0]), config.source or None) from err
+    method = method_class.from_config(config, robot, tasks)
+    limits = build_limits(config, robot)
+    if limits and not method.uses_limits:
+        raise ConfigError("controller.solver", f"method {method.name!r} with {method.solver_name} cannot enforce hard "
+                          "limits; use a QP solver", config.source or None)
+    return Controller(robot, scene, tasks, limits, method, q0=q0, tolerance=config.controller.tolerance,
+                      self_collision=config.controller.self_collision,
+                      obstacle_pairs=build_obstacle_pairs(config, robot, scene))

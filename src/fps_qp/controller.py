@@ -1,0 +1,319 @@
+"""The per-tick IK API: :class:`Controller` turns a measured ``q`` into one step's ``qdot``.
+
+Users of this field call IK once per control tick with a moving target (Pink's
+``solve_ik``, mink, PlaCo). fps-qp's offline run (:func:`fps_qp.run`), its comparison
+harness and the rig are clients of this one class::
+
+    ctrl = fps_qp.Controller.from_config(fps_qp.load_config("experiments/case_study_2.yaml"))
+    q = ctrl.q0
+    ctrl.set_target([0.10, 0.15])
+    for _ in range(500):
+        step = ctrl.step(q, dt=0.01)
+        if step.fault:
+            break
+        q = step.q_next
+
+A tick evaluates the kinematics at ``q`` (reused when ``q`` is the last tick's
+``q_next``), checks the target, asks the method for ``qdot`` (every task, limit and FPS
+scheduler takes part), integrates, and checks the new configuration for collision. Faults
+are returned in :attr:`Step.fault`, never raised.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable, Sequence
+
+import numpy as np
+
+from .errors import NoSolutionFound
+from .faults import capsule_pairs, configuration_faults
+from .geometry import ObstaclePairs
+from .limits.base import Limit
+from .methods.base import Method
+from .robot import KinematicState, Robot
+from .scene import Scene
+from .tasks.base import Task, Tick
+from .tasks.primary import EndEffectorTask
+
+if TYPE_CHECKING:
+    from .config import Config
+
+__all__ = ["Controller", "Evaluation", "Step"]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Kinematics and link-obstacle pairs of one configuration (what a tick reads)."""
+
+    state: KinematicState
+    pairs: ObstaclePairs
+
+    @property
+    def min_clearance_m(self) -> float | None:
+        """Smallest link-obstacle clearance [m]; None without obstacles."""
+        return float(self.pairs.clearance.min()) if len(self.pairs) else None
+
+
+class Step:
+    """The outcome of one :meth:`Controller.step`.
+
+    Attributes:
+        qdot: Joint velocity [rad/s] (zero on a reached or faulted tick).
+        q_next: ``q`` integrated over ``dt`` [rad]; ``q`` itself when nothing moved (the
+            target is within tolerance, or a fault came before integrating).
+        error_m: Position error to the target at ``q`` [m].
+        orientation_error_rad: Rotation error at ``q`` for a pose task [rad], else None.
+        distance: The measure ``reached`` compares with the tolerance [m]: ``error_m``, or
+            for a pose the larger of it and the angle scaled by the tolerances' ratio.
+        min_clearance_m: Smallest link-obstacle clearance at ``q_next`` [m]; None without
+            obstacles.
+        reached: True on the tick the target is first within tolerance.
+        fault: None, or ``(reason_code, reason)`` as in ``result.json``.
+        moved: Whether ``q_next`` is a new configuration (a collision fault still moved).
+    """
+
+    __slots__ = ("qdot", "q_next", "error_m", "orientation_error_rad", "distance", "min_clearance_m", "reached",
+                 "fault", "moved", "_next", "_active")
+
+    def __init__(self, qdot: np.ndarray, q_next: np.ndarray, error: np.ndarray, distance: float,
+                 next_evaluation: Evaluation, reached: bool = False, fault: tuple[str, str] | None = None,
+                 moved: bool = False, active: Callable[[], tuple[str, ...]] | None = None) -> None:
+        self.qdot = qdot
+        self.q_next = q_next
+        position = error[:3] if error.size > 3 else error
+        self.error_m = math.sqrt(float(position.dot(position)))
+        self.orientation_error_rad = math.sqrt(float(error[3:].dot(error[3:]))) if error.size > 3 else None
+        self.distance = distance
+        self._next = next_evaluation
+        self.min_clearance_m = next_evaluation.min_clearance_m
+        self.reached = reached
+        self.fault = fault
+        self.moved = moved
+        self._active = active
+
+    @property
+    def next_state(self) -> KinematicState:
+        """Kinematics at ``q_next`` (what the next tick reuses)."""
+        return self._next.state
+
+    @property
+    def active(self) -> tuple[str, ...]:
+        """The hard constraints active at the solution, e.g. ``"joint4 upper"``,
+        ``"joint4 velocity"``, ``"damper link6 obstacle2"`` (empty for the closed form)."""
+        return self._active() if self._active is not None else ()
+
+    def __repr__(self) -> str:
+        return (f"Step(error_m={self.error_m:.6g}, reached={self.reached}, fault={self.fault}, "
+                f"min_clearance_m={self.min_clearance_m})")
+
+
+class Controller:
+    """One IK tick at a time: tasks, limits and a method on one robot and scene.
+
+    Args:
+        robot: The arm.
+        scene: Obstacles and the default target (``scene.goal``, ``scene.goal_orientation``).
+        tasks: The weighted tasks; one must be an :class:`EndEffectorTask` (the target).
+        limits: Hard constraints (for a method that ``uses_limits``).
+        method: Computes ``qdot`` from the tasks and limits.
+        q0: Start configuration [rad] (default the zero configuration clipped into the limits).
+        tolerance: The target is reached within this distance [m].
+        self_collision: Report two non-adjacent links crossing as a fault.
+        obstacle_pairs: ``state -> ObstaclePairs`` (default: capsules of ``robot.link_radii``).
+
+    Raises:
+        ValueError: No end-effector task, or limits for a method that cannot honour them.
+    """
+
+    def __init__(self, robot: Robot, scene: Scene, tasks: Sequence[Task], limits: Sequence[Limit] = (),
+                 method: Method | None = None, *, q0: np.ndarray | None = None, tolerance: float = 0.005,
+                 self_collision: bool = True,
+                 obstacle_pairs: Callable[[KinematicState], ObstaclePairs] | None = None) -> None:
+        if method is None:
+            from .methods.wln import WeightedLeastNorm
+            method = WeightedLeastNorm()
+        self.robot = robot
+        self.scene = scene
+        self.tasks = list(tasks)
+        self.limits = list(limits)
+        self.method = method
+        if self.limits and not method.uses_limits:
+            raise ValueError(f"method {method.name!r} ({method.solver_name}) cannot honour hard limits; "
+                             "use a QP solver or no limits")
+        targets = [t for t in self.tasks if isinstance(t, EndEffectorTask)]
+        if not targets:
+            raise ValueError("the controller needs an EndEffectorTask among its tasks (the target)")
+        self.target_task: EndEffectorTask = targets[0]
+        self.q0 = np.clip(np.zeros(robot.n), robot.lower, robot.upper) if q0 is None else np.array(q0, dtype=float)
+        self.tolerance = float(tolerance)
+        self.self_collision = bool(self_collision)
+        self.obstacle_pairs = obstacle_pairs or capsule_pairs(robot, scene)
+        self.ticks = 0                 # solves so far
+        self.targets_reached = 0
+        self._reached = False
+        self._last: tuple[bytes, Evaluation] | None = None
+        self._set_default_target()
+
+    @classmethod
+    def from_config(cls, config: "Config") -> "Controller":
+        """The controller a config describes: its robot, scene, tasks, limits and method.
+
+        Raises:
+            ConfigError: Input that cannot run (bad URDF, joint count, start outside the
+                limits, a setting the method cannot honour...).
+        """
+        from .build import build_controller
+
+        return build_controller(config)
+
+    # -- the contract ------------------------------------------------------------------
+    @property
+    def joint_names(self) -> list[str]:
+        """Joint names, root to tip, as in the URDF."""
+        return self.robot.joint_names
+
+    @property
+    def space(self):
+        """The end-effector task's :class:`~fps_qp.task_space.TaskSpace`."""
+        return self.target_task.space
+
+    def set_target(self, position: Sequence[float], orientation: Sequence[float] | None = None,
+                   velocity: Sequence[float] | None = None) -> None:
+        """Track a new target in a straight line from wherever the arm is.
+
+        Args:
+            position: ``[x, y]`` for a planar task, ``[x, y, z]`` otherwise [m].
+            orientation: Pose task only: quaternion ``(x, y, z, w)``; None keeps the current
+                target orientation (the start's before any).
+            velocity: Feed-forward velocity of the target [m/s] (CLIK uses it), as many
+                values as the task has rows.
+
+        Raises:
+            ValueError: A size that does not fit the task, or a non-finite value.
+        """
+        space = self.space
+        position = _finite_vector(position, len(space.rows), "position")
+        if space.kind == "pose":
+            if orientation is None:
+                orientation = self.target_task.target[3:]
+            quat = _finite_vector(orientation, 4, "orientation")
+            norm = float(np.linalg.norm(quat))
+            if norm == 0.0:
+                raise ValueError("orientation: a quaternion of norm 0")
+            target = np.concatenate([position, quat / norm if norm != 1.0 else quat])
+        elif orientation is not None:
+            raise ValueError(f"orientation is for a pose task (this one is {space.kind})")
+        else:
+            target = position
+        feedforward = None if velocity is None else _finite_vector(velocity, space.dim, "velocity")
+        self.target_task.set_target(target, feedforward)
+        self._reached = False
+        self.method.on_new_target()
+
+    def step(self, q: np.ndarray, dt: float) -> Step:
+        """One tick from the measured ``q`` [rad] over ``dt`` [s]."""
+        here = self.evaluate(q)
+        error = self.target_task.error(here.state)
+        distance = self.space.distance(error, self.tolerance)
+        if distance <= self.tolerance:
+            first = not self._reached
+            if first:
+                self._reached = True
+                self.method.on_reached(self.ticks, self.targets_reached)
+                self.targets_reached += 1
+            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached=first)
+        tick = Tick(here.state, here.pairs, float(dt))
+        self.method.before_solve(self.ticks, self.targets_reached)
+        qdot, fault = self._solve(tick)
+        if fault is not None:
+            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, fault=fault)
+        q_next = self.robot.integrate(here.state.q, qdot, tick.dt)
+        if not np.all(np.isfinite(q_next)):
+            fault = ("non_finite", f"the configuration is not finite at iteration {self.ticks + 1}")
+            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, fault=fault)
+        self.ticks += 1
+        there = self.evaluate(q_next)
+        fault = configuration_faults(self.robot, there.state, there.pairs, self.self_collision)
+        if fault is not None:
+            fault = (fault[0], f"{fault[1]} at iteration {self.ticks}")
+        return Step(qdot, q_next, error, distance, there, fault=fault, moved=True, active=self._active_of(tick, qdot))
+
+    # -- helpers the loop and the runner use -------------------------------------------
+    def evaluate(self, q: np.ndarray) -> Evaluation:
+        """Kinematics and pairs at ``q``, reused when ``q`` is the last evaluated one."""
+        key = np.asarray(q, dtype=float).tobytes()
+        last = self._last
+        # Compared by value (bit for bit), never by identity: a caller may refill its q buffer in place.
+        if last is not None and key == last[0]:
+            return last[1]
+        state = self.robot.state(q)
+        evaluation = Evaluation(state, self.obstacle_pairs(state))
+        self._last = (key, evaluation)
+        return evaluation
+
+    def distance(self, q: np.ndarray) -> float:
+        """The distance from ``q`` to the target that ``reached`` compares with the tolerance [m]."""
+        return self.space.distance(self.target_task.error(self.evaluate(q).state), self.tolerance)
+
+    def fault_at(self, q: np.ndarray) -> tuple[str, str] | None:
+        """``(reason_code, reason)`` if the configuration collides, else None."""
+        here = self.evaluate(q)
+        return configuration_faults(self.robot, here.state, here.pairs, self.self_collision)
+
+    def warm_up(self, q: np.ndarray, dt: float) -> None:
+        """Compile or load every kernel a tick runs, without changing any state, so that a
+        machine's first run does not time numba's compilation as IK work."""
+        here = self.evaluate(q)
+        self.method.warm_up(Tick(here.state, here.pairs, float(dt)), self.tasks, self.limits)
+        self.fault_at(q)
+
+    # -- internals ---------------------------------------------------------------------
+    def _set_default_target(self) -> None:
+        space = self.space
+        goal = np.asarray(self.scene.goal, dtype=float)
+        if space.kind == "pose":
+            orientation = self.scene.goal_orientation
+            if orientation is None:
+                orientation = space.measure(self.evaluate(self.q0).state)[3:]
+            self.target_task.set_target(np.concatenate([goal, orientation]))
+        else:
+            self.target_task.set_target(goal)
+
+    def _solve(self, tick: Tick) -> tuple[np.ndarray, tuple[str, str] | None]:
+        """``(qdot, fault)``: numerical failures of the method become ``solver_failed``."""
+        try:
+            qdot = np.asarray(self.method.step(tick, self.tasks, self.limits), dtype=float)
+        except NoSolutionFound as err:
+            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
+        except (np.linalg.LinAlgError, ArithmeticError) as err:
+            err = NoSolutionFound(self.method.solver_name, f"{type(err).__name__}: {err}")
+            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
+        if qdot.shape != (tick.n,):
+            err = NoSolutionFound(self.method.solver_name,
+                                  f"the joint velocity has shape {qdot.shape}, expected ({tick.n},)")
+            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
+        if not np.isfinite(qdot).all():
+            return np.zeros(tick.n), ("non_finite", f"the joint velocity is not finite at iteration {self.ticks + 1}")
+        return qdot, None
+
+    def _active_of(self, tick: Tick, qdot: np.ndarray) -> Callable[[], tuple[str, ...]] | None:
+        constraints = getattr(self.method, "last_constraints", None)
+        if constraints is None or not self.limits:
+            return None
+        limits = self.limits
+
+        def active() -> tuple[str, ...]:
+            from .limits.base import active_constraints
+            return active_constraints(limits, tick, constraints, qdot)
+        return active
+
+
+def _finite_vector(value: Sequence[float], size: int, name: str) -> np.ndarray:
+    vector = np.array(value, dtype=float).reshape(-1)
+    if vector.size != size:
+        raise ValueError(f"{name}: needs {size} values, got {vector.size}")
+    if not np.all(np.isfinite(vector)):
+        raise ValueError(f"{name}: must be finite, got {vector.tolist()}")
+    return vector

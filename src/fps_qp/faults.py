@@ -1,0 +1,60 @@
+"""What makes a configuration a failure: a link inside an obstacle, two links crossing.
+
+The controller checks every new configuration with :func:`configuration_faults`; the run
+checks the start with it too (``start_in_collision``).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .geometry import ObstaclePairs, first_self_collision, link_obstacle_pairs
+from .robot import KinematicState, Robot
+from .scene import Scene
+
+__all__ = ["capsule_pairs", "configuration_faults"]
+
+
+def capsule_pairs(robot: Robot, scene: Scene) -> Callable[[KinematicState], ObstaclePairs]:
+    """``state -> ObstaclePairs`` of the robot's links (capsules of ``robot.link_radii``, or
+    the bare segments when every radius is 0) against the scene's obstacles."""
+    radii = robot.link_radii if robot.link_radii.any() else None
+    return lambda state: link_obstacle_pairs(state, scene, radii)
+
+
+def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
+    """``("collision", reason)`` for the deepest link inside an obstacle, else None."""
+    if not len(pairs):
+        return None
+    worst = int(np.argmin(pairs.clearance))
+    if pairs.clearance[worst] >= 0:
+        return None
+    k = int(pairs.obstacle[worst])
+    return ("collision", f"link {pairs.link[worst] + 1} penetrates obstacle {k + 1} (scene.obstacles[{k}]) "
+                         f"by {-pairs.clearance[worst] * 1e6:.1f} um")
+
+
+def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
+                         check_self: bool = True) -> tuple[str, str] | None:
+    """``(reason_code, reason)`` if the configuration collides, else None.
+
+    Self-collision: two non-adjacent links whose segments touch. Zero-length links (joints
+    that share an origin, as a Panda's 1-2 and 5-6) are merged away first, so that links
+    meeting at one joint count as adjacent.
+    """
+    fault = _obstacle_fault(pairs)
+    if fault is not None:
+        return fault
+    if check_self and robot.n >= 3:
+        points = state.joint_points
+        solid = robot.solid_links
+        if solid.size == robot.n:
+            hit = first_self_collision(points[:-1], points[1:])
+        else:
+            hit = first_self_collision(points[solid], points[solid + 1])
+            hit = None if hit is None else (int(solid[hit[0]]), int(solid[hit[1]]))
+        if hit is not None:
+            return ("self_collision", f"links {hit[0] + 1} and {hit[1] + 1} cross")
+    return None

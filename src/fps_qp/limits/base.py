@@ -1,0 +1,156 @@
+"""The limit protocol: hard constraints of the QP form of Eq. (19) on ``qdot``.
+
+A limit returns box bounds (:meth:`Limit.compute_qp_bounds`) or inequality rows
+``G qdot <= h`` (:meth:`Limit.compute_qp_inequalities`), or None when it has nothing to add
+at this tick; inactive rows are left out. A method takes them as a list, as Pink and mink do.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from ..tasks.base import Tick
+
+__all__ = ["ACTIVE_RTOL", "Bounds", "Constraint", "Limit", "QpConstraints", "active_constraints", "gather_constraints"]
+
+
+class Bounds(NamedTuple):
+    """``lb <= qdot <= ub`` [rad/s]."""
+
+    lb: np.ndarray
+    ub: np.ndarray
+
+
+class Constraint(NamedTuple):
+    """``G qdot <= h``."""
+
+    G: np.ndarray
+    h: np.ndarray
+
+
+class Limit:
+    """A hard constraint on the joint velocity.
+
+    Attributes:
+        name: Short name, used in messages.
+    """
+
+    name = "limit"
+
+    def compute_qp_bounds(self, tick: Tick) -> Bounds | None:
+        """Box bounds on ``qdot`` at this tick, or None."""
+        return None
+
+    def compute_qp_inequalities(self, tick: Tick) -> Constraint | None:
+        """Rows ``G qdot <= h`` at this tick (inactive rows left out), or None."""
+        return None
+
+    def bound_name(self, joint: int, side: str) -> str:
+        """How ``active`` names this limit's bound on ``joint`` (``side``: lower or upper)."""
+        return f"{self.name} joint{joint + 1} {side}"
+
+    def row_names(self, tick: Tick) -> list[str]:
+        """How ``active`` names the rows of :meth:`compute_qp_inequalities`, in order."""
+        constraint = self.compute_qp_inequalities(tick)
+        rows = 0 if constraint is None else constraint.G.shape[0]
+        return [f"{self.name} row{k + 1}" for k in range(rows)]
+
+
+class QpConstraints(NamedTuple):
+    """Every limit's constraints at one tick, combined for a solver.
+
+    Attributes:
+        lb, ub: The combined box (None: no box).
+        G, h: The stacked inequality rows (None: none).
+        boxes: ``(limit index, Bounds)`` of each limit that gave a box, in fold order.
+        row_owner: Index of the limit each row of ``G`` comes from.
+    """
+
+    lb: np.ndarray | None
+    ub: np.ndarray | None
+    G: np.ndarray | None
+    h: np.ndarray | None
+    boxes: list[tuple[int, Bounds]]
+    row_owner: list[int]
+
+
+def gather_constraints(limits: Sequence[Limit], tick: Tick) -> QpConstraints:
+    """Combine the limits' boxes and rows.
+
+    The boxes are folded in list order, each running box clipped into the next: where they
+    overlap that is their intersection; where they do not (a joint past its position limit
+    by more than one step at full speed, possible only from a start outside the limits),
+    the later box wins, so the velocity limit drives the joint back at full speed instead
+    of making the QP infeasible.
+    """
+    lb = ub = None
+    boxes: list[tuple[int, Bounds]] = []
+    blocks: list[Constraint] = []
+    owners: list[int] = []
+    for k, limit in enumerate(limits):
+        box = limit.compute_qp_bounds(tick)
+        if box is not None:
+            boxes.append((k, box))
+            lb, ub = (box.lb, box.ub) if lb is None else _fold(lb, ub, box)
+        rows = limit.compute_qp_inequalities(tick)
+        if rows is not None and rows.G.shape[0]:
+            blocks.append(rows)
+            owners.extend([k] * rows.G.shape[0])
+    if not blocks:
+        G = h = None
+    elif len(blocks) == 1:
+        G, h = blocks[0]
+    else:
+        G = np.vstack([b.G for b in blocks])
+        h = np.concatenate([b.h for b in blocks])
+    return QpConstraints(lb, ub, G, h, boxes, owners)
+
+
+def _fold(lb: np.ndarray, ub: np.ndarray, box: Bounds) -> tuple[np.ndarray, np.ndarray]:
+    """The running box clipped into ``box`` (np.minimum(np.maximum(...)) is np.clip without
+    its dispatch cost, NaN included)."""
+    return np.minimum(np.maximum(lb, box.lb), box.ub), np.minimum(np.maximum(ub, box.lb), box.ub)
+
+
+def _owners(boxes: list[tuple[int, Bounds]]) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the limit each bound of the folded box comes from (the last that moved it)."""
+    k0, first = boxes[0]
+    lb, ub = first
+    lb_owner, ub_owner = np.full(lb.size, k0), np.full(ub.size, k0)
+    for k, box in boxes[1:]:
+        new_lb, new_ub = _fold(lb, ub, box)
+        lb_owner = np.where(new_lb != lb, k, lb_owner)
+        ub_owner = np.where(new_ub != ub, k, ub_owner)
+        lb, ub = new_lb, new_ub
+    return lb_owner, ub_owner
+
+
+#: A bound or row counts as active within this tolerance, relative to max(1, |bound|):
+#: looser than the solver profiles' feasibility tolerances, far tighter than any step.
+ACTIVE_RTOL = 1e-6
+
+
+def active_constraints(limits: Sequence[Limit], tick: Tick, constraints: QpConstraints,
+                       qdot: np.ndarray) -> tuple[str, ...]:
+    """Names of the bounds and rows that hold with equality at ``qdot``."""
+    names: list[str] = []
+    lb, ub = constraints.lb, constraints.ub
+    if lb is not None:
+        lb_owner, ub_owner = _owners(constraints.boxes)
+        for i in range(qdot.size):
+            if qdot[i] <= lb[i] + ACTIVE_RTOL * max(1.0, abs(lb[i])):
+                names.append(limits[int(lb_owner[i])].bound_name(i, "lower"))
+            elif qdot[i] >= ub[i] - ACTIVE_RTOL * max(1.0, abs(ub[i])):
+                names.append(limits[int(ub_owner[i])].bound_name(i, "upper"))
+    if constraints.G is not None:
+        slack = constraints.h - constraints.G @ qdot
+        row_names: dict[int, list[str]] = {}
+        for r in range(slack.size):
+            owner = constraints.row_owner[r]
+            if owner not in row_names:
+                row_names[owner] = limits[owner].row_names(tick)
+            if slack[r] <= ACTIVE_RTOL * max(1.0, abs(constraints.h[r])):
+                names.append(row_names[owner][r - constraints.row_owner.index(owner)])
+    return tuple(names)

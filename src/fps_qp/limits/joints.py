@@ -1,0 +1,62 @@
+"""Joint position and velocity limits as box bounds on ``qdot``."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..tasks.base import Tick
+from .base import Bounds, Limit
+
+__all__ = ["JointPositionLimit", "JointVelocityLimit"]
+
+
+def _names(names: Sequence[str] | None, n: int) -> list[str]:
+    return list(names) if names is not None else [f"joint{i + 1}" for i in range(n)]
+
+
+class JointPositionLimit(Limit):
+    """``(q_min - q)/dt <= qdot <= (q_max - q)/dt``: one explicit Euler step never leaves
+    the limits (a continuous joint's infinite limits give an infinite bound).
+
+    Args:
+        lower, upper: Joint limits [rad].
+        joint_names: Names used in ``active`` (default ``joint1``...).
+    """
+
+    name = "position"
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, joint_names: Sequence[str] | None = None) -> None:
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self.joint_names = _names(joint_names, self.lower.size)
+
+    def compute_qp_bounds(self, tick: Tick) -> Bounds:
+        q = tick.state.q
+        return Bounds((self.lower - q) / tick.dt, (self.upper - q) / tick.dt)
+
+    def bound_name(self, joint: int, side: str) -> str:
+        return f"{self.joint_names[joint]} {side}"
+
+
+class JointVelocityLimit(Limit):
+    """``|qdot_i| <= v_max`` [rad/s] (an AX-12 turns at most about 6 rad/s unloaded).
+
+    Args:
+        max_speed: ``v_max`` [rad/s], one for all joints or one per joint.
+        n: Number of joints.
+        joint_names: Names used in ``active``.
+    """
+
+    name = "velocity"
+
+    def __init__(self, max_speed: float | np.ndarray, n: int, joint_names: Sequence[str] | None = None) -> None:
+        self.max_speed = np.broadcast_to(np.asarray(max_speed, dtype=float), (n,)).copy()
+        self.joint_names = _names(joint_names, n)
+
+    def compute_qp_bounds(self, tick: Tick) -> Bounds:
+        return Bounds(-self.max_speed, self.max_speed.copy())
+
+    def bound_name(self, joint: int, side: str) -> str:
+        return f"{self.joint_names[joint]} velocity"
