@@ -12,7 +12,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(BIN)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[perf]"
+	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
 $(BIN)/.installed-test: pyproject.toml | $(BIN)/python

@@ -208,10 +208,7 @@ def build_controller(config: Config) -> Controller:
     except KeyError as err:
         raise ConfigError("controller.method", str(err.args[0]), config.source or None) from err
     method = method_class.from_config(config, robot, tasks)
-    limits = build_limits(config, robot)
-    if limits and not method.uses_limits:
-        raise ConfigError("controller.solver", f"method {method.name!r} with {method.solver_name} cannot enforce hard "
-                          "limits; use a QP solver", config.source or None)
+    limits = build_limits(config, robot)   # config validation refused limits for a closed form
     return Controller(robot, scene, tasks, limits, method, q0=q0, tolerance=config.controller.tolerance,
                       self_collision=config.controller.self_collision,
                       obstacle_pairs=build_obstacle_pairs(config, robot, scene))

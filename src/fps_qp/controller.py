@@ -30,12 +30,12 @@ import numpy as np
 from .errors import NoSolutionFound
 from .faults import capsule_pairs, configuration_faults
 from .geometry import ObstaclePairs
-from .limits.base import Limit
+from .limits.base import Limit, active_constraints
 from .methods.base import Method
 from .robot import KinematicState, Robot
 from .scene import Scene
 from .tasks.base import Task, Tick
-from .tasks.primary import EndEffectorTask
+from .tasks.primary import EndEffectorTask, end_effector_task
 
 if TYPE_CHECKING:
     from .config import Config
@@ -79,12 +79,13 @@ class Step:
 
     def __init__(self, qdot: np.ndarray, q_next: np.ndarray, error: np.ndarray, distance: float,
                  next_evaluation: Evaluation, reached: bool = False, fault: tuple[str, str] | None = None,
-                 moved: bool = False, active: Callable[[], tuple[str, ...]] | None = None) -> None:
+                 moved: bool = False, active: Callable[[], tuple[str, ...]] | None = None,
+                 pose: bool = False) -> None:
         self.qdot = qdot
         self.q_next = q_next
-        position = error[:3] if error.size > 3 else error
+        position = error[:3] if pose else error
         self.error_m = math.sqrt(float(position.dot(position)))
-        self.orientation_error_rad = math.sqrt(float(error[3:].dot(error[3:]))) if error.size > 3 else None
+        self.orientation_error_rad = math.sqrt(float(error[3:].dot(error[3:]))) if pose else None
         self.distance = distance
         self._next = next_evaluation
         self.min_clearance_m = next_evaluation.min_clearance_m
@@ -101,8 +102,11 @@ class Step:
     @property
     def active(self) -> tuple[str, ...]:
         """The hard constraints active at the solution, e.g. ``"joint4 upper"``,
-        ``"joint4 velocity"``, ``"damper link6 obstacle2"`` (empty for the closed form)."""
-        return self._active() if self._active is not None else ()
+        ``"joint4 velocity"``, ``"damper link6 obstacle2"`` (empty for the closed form);
+        worked out on first access."""
+        if callable(self._active):
+            self._active = self._active()
+        return self._active if self._active is not None else ()
 
     def __repr__(self) -> str:
         return (f"Step(error_m={self.error_m:.6g}, reached={self.reached}, fault={self.fault}, "
@@ -142,11 +146,10 @@ class Controller:
         if self.limits and not method.uses_limits:
             raise ValueError(f"method {method.name!r} ({method.solver_name}) cannot honour hard limits; "
                              "use a QP solver or no limits")
-        targets = [t for t in self.tasks if isinstance(t, EndEffectorTask)]
-        if not targets:
-            raise ValueError("the controller needs an EndEffectorTask among its tasks (the target)")
-        self.target_task: EndEffectorTask = targets[0]
+        self.target_task: EndEffectorTask = end_effector_task(self.tasks)
         self.q0 = np.clip(np.zeros(robot.n), robot.lower, robot.upper) if q0 is None else np.array(q0, dtype=float)
+        if self.q0.shape != (robot.n,) or not np.all(np.isfinite(self.q0)):
+            raise ValueError(f"q0: needs {robot.n} finite joint values, got {np.asarray(q0).tolist()}")
         self.tolerance = float(tolerance)
         self.self_collision = bool(self_collision)
         self.obstacle_pairs = obstacle_pairs or capsule_pairs(robot, scene)
@@ -212,33 +215,71 @@ class Controller:
         self._reached = False
         self.method.on_new_target()
 
+    def _checked_q(self, q) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.size != self.robot.n:
+            raise ValueError(f"q: needs {self.robot.n} joint values ({', '.join(self.joint_names)}), got {q.size}")
+        return q
+
     def step(self, q: np.ndarray, dt: float) -> Step:
-        """One tick from the measured ``q`` [rad] over ``dt`` [s]."""
-        here = self.evaluate(q)
+        """One tick from the measured ``q`` [rad] over ``dt`` [s].
+
+        Raises:
+            ValueError: ``q`` of the wrong size, or ``dt`` not a finite number > 0 (a
+                non-finite ``q`` is a ``non_finite`` fault, as a measurement can be).
+        """
+        q = self._checked_q(q)
+        if not isinstance(dt, (int, float, np.floating, np.integer)) or not 0.0 < float(dt) < math.inf:
+            raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
+        here = self.evaluate(q) if np.all(np.isfinite(q)) else None
+        if here is None:
+            fault = ("non_finite", f"the measured configuration is not finite at iteration {self.ticks + 1}")
+            return Step(np.zeros(self.robot.n), q.copy(), np.full(self.space.dim, np.nan), math.nan,
+                        self.evaluate(self.q0), fault=fault, pose=self.space.kind == "pose")
+        reached = self.target_reached(q)
         error = self.target_task.error(here.state)
         distance = self.space.distance(error, self.tolerance)
-        if distance <= self.tolerance:
-            first = not self._reached
-            if first:
-                self._reached = True
-                self.method.on_reached(self.ticks, self.targets_reached)
-                self.targets_reached += 1
-            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached=first)
+        pose = self.space.kind == "pose"
         tick = Tick(here.state, here.pairs, float(dt))
-        self.method.before_solve(self.ticks, self.targets_reached)
+        if not self._reached:
+            self.method.before_solve(self.ticks, self.targets_reached)   # a reached target costs FPS nothing
         qdot, fault = self._solve(tick)
+        if fault is None:
+            q_next = self.robot.integrate(here.state.q, qdot, tick.dt)
+            if not np.all(np.isfinite(q_next)):
+                fault = ("non_finite", f"the configuration is not finite at iteration {self.ticks + 1}")
         if fault is not None:
-            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, fault=fault)
-        q_next = self.robot.integrate(here.state.q, qdot, tick.dt)
-        if not np.all(np.isfinite(q_next)):
-            fault = ("non_finite", f"the configuration is not finite at iteration {self.ticks + 1}")
-            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, fault=fault)
+            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached, fault, pose=pose)
         self.ticks += 1
         there = self.evaluate(q_next)
         fault = configuration_faults(self.robot, there.state, there.pairs, self.self_collision)
         if fault is not None:
             fault = (fault[0], f"{fault[1]} at iteration {self.ticks}")
-        return Step(qdot, q_next, error, distance, there, fault=fault, moved=True, active=self._active_of(tick, qdot))
+        return Step(qdot, q_next, error, distance, there, reached, fault, True, self._active_of(tick, qdot), pose)
+
+    def target_reached(self, q: np.ndarray) -> bool:
+        """Whether ``q`` is within tolerance of the target for the first time since it was set.
+
+        The first time, the method is told (FPS changes its weights "for fast" then); a
+        waypoint follower calls this before :meth:`step` and moves on without solving.
+        """
+        if self._reached or self.distance(q) > self.tolerance:
+            return False
+        self._reached = True
+        self.method.on_reached(self.ticks, self.targets_reached)
+        self.targets_reached += 1
+        return True
+
+    def reset(self) -> None:
+        """Back to the state after construction: counters, the method's own state (FPS scale,
+        task weights, the warm solver), the kinematics cache and the default target."""
+        self.ticks = 0
+        self.targets_reached = 0
+        self._last = None
+        for task in self.tasks:
+            task.weight = task.base_weight
+        self.method.reset()
+        self._set_default_target()
 
     # -- helpers the loop and the runner use -------------------------------------------
     def evaluate(self, q: np.ndarray) -> Evaluation:
@@ -271,8 +312,9 @@ class Controller:
 
     # -- internals ---------------------------------------------------------------------
     def _set_default_target(self) -> None:
+        """``scene.goal`` (and ``scene.goal_orientation``, else the start's, for a pose)."""
         space = self.space
-        goal = np.asarray(self.scene.goal, dtype=float)
+        goal = _finite_vector(self.scene.goal, len(space.rows), "scene.goal")
         if space.kind == "pose":
             orientation = self.scene.goal_orientation
             if orientation is None:
@@ -299,15 +341,12 @@ class Controller:
         return qdot, None
 
     def _active_of(self, tick: Tick, qdot: np.ndarray) -> Callable[[], tuple[str, ...]] | None:
-        constraints = getattr(self.method, "last_constraints", None)
+        """The ``active`` names of this solve, worked out only if someone asks."""
+        constraints = self.method.last_constraints
         if constraints is None or not self.limits:
             return None
-        limits = self.limits
-
-        def active() -> tuple[str, ...]:
-            from .limits.base import active_constraints
-            return active_constraints(limits, tick, constraints, qdot)
-        return active
+        limits, qdot = list(self.limits), qdot.copy()
+        return lambda: active_constraints(limits, tick, constraints, qdot)
 
 
 def _finite_vector(value: Sequence[float], size: int, name: str) -> np.ndarray:

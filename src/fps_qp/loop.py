@@ -99,6 +99,7 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
         settings: Step and budgets.
         progress: Called as ``progress(iteration, waypoints_reached, total)`` now and then.
     """
+    controller.reset()      # a controller used before starts afresh: counters, FPS, solver
     dt = settings.dt
     q = controller.q0
     record = _Record(controller, q)
@@ -114,34 +115,13 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
     next_report = start + 0.5
 
     def finish() -> LoopOutcome:
+        changes = controller.method.weight_changes
         return LoopOutcome(np.array(record.qs), np.array(record.tips), np.array(record.wps, dtype=int), wp,
                            time.perf_counter() - start, record.min_clear, code, reason,
-                           controller.method.weight_changes, per_waypoint)
+                           None if changes is None else list(changes), per_waypoint)
 
     while True:
-        distance = controller.distance(q)
-        if distance > controller.tolerance:
-            if distance < best_error - 1e-6:
-                best_error, best_at = distance, on_wp
-            elif settings.stall_iterations and on_wp - best_at > settings.stall_iterations:
-                code, reason = "budget", (f"stalled: {settings.stall_iterations} iterations without getting closer "
-                                          f"to waypoint {wp + 1} of {len(path)} ({distance * 1000:.2f} mm away; "
-                                          "a singular configuration, or the secondary tasks outweigh the primary)")
-                return finish()
-            if controller.ticks >= settings.max_iterations:
-                code, reason = "budget", (f"iteration budget of {settings.max_iterations} exhausted "
-                                          f"at waypoint {wp + 1} of {len(path)}")
-                return finish()
-            now = time.perf_counter()
-            if now - start > settings.max_wall_time_s:
-                code, reason = "budget", (f"wall-time budget of {settings.max_wall_time_s:g} s exhausted "
-                                          f"at waypoint {wp + 1} of {len(path)}")
-                return finish()
-            if progress is not None and now >= next_report:
-                progress(controller.ticks, wp, len(path))
-                next_report = now + 0.5
-        step = controller.step(q, dt)
-        if step.reached:
+        if controller.target_reached(q):
             per_waypoint.append(on_wp)
             on_wp = 0
             best_error, best_at = np.inf, 0
@@ -150,6 +130,27 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
                 return finish()
             _set_waypoint(controller, path, wp, settings.path_speed)
             continue
+        distance = controller.distance(q)
+        if distance < best_error - 1e-6:
+            best_error, best_at = distance, on_wp
+        elif settings.stall_iterations and on_wp - best_at > settings.stall_iterations:
+            code, reason = "budget", (f"stalled: {settings.stall_iterations} iterations without getting closer "
+                                      f"to waypoint {wp + 1} of {len(path)} ({distance * 1000:.2f} mm away; "
+                                      "a singular configuration, or the secondary tasks outweigh the primary)")
+            return finish()
+        if controller.ticks >= settings.max_iterations:
+            code, reason = "budget", (f"iteration budget of {settings.max_iterations} exhausted "
+                                      f"at waypoint {wp + 1} of {len(path)}")
+            return finish()
+        now = time.perf_counter()
+        if now - start > settings.max_wall_time_s:
+            code, reason = "budget", (f"wall-time budget of {settings.max_wall_time_s:g} s exhausted "
+                                      f"at waypoint {wp + 1} of {len(path)}")
+            return finish()
+        if progress is not None and now >= next_report:
+            progress(controller.ticks, wp, len(path))
+            next_report = now + 0.5
+        step = controller.step(q, dt)
         if step.moved:
             on_wp += 1
             record.add(step, wp)

@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import compiled
 from .compiled import jit
 from .errors import UrdfError
 from .example_robots import example_robot_urdf
@@ -90,12 +89,6 @@ class KinematicState:
         """
         jac = shifted_jacobian(self.jacobian_world, points)
         return jac * self.support[links][:, None, :]
-
-
-def _numba_jit():
-    """TEMPORARY (remove once planning/grid3d.py decorates with :func:`fps_qp.compiled.jit`):
-    numba's ``njit`` with fps-qp's options, or None."""
-    return compiled._njit
 
 
 @jit

@@ -20,27 +20,7 @@ from .config import Config, config_to_dict
 from .controller import Controller
 from .errors import ConfigError, PlanningError
 from .loop import LoopOutcome, LoopSettings, run_loop
-try:
-    from .planning import grid_cell_count, plan_path
-except ImportError:  # TEMPORARY until the n-D planner lands
-    from .planning import plan_path as _plan2
-
-    def plan_path(start, goal, obstacles, settings, base=None):
-        if len(start) == 2:
-            return _plan2(start, goal, obstacles, settings)
-        from .planning.grid3d import plan_path_3d
-        return plan_path_3d(start, goal, obstacles, settings, base=base)
-
-    def grid_cell_count(settings, start, goal, base=None):
-        if len(start) == 3:
-            from .planning.grid3d import grid_cell_count_3d
-            return grid_cell_count_3d(settings, start, goal, base)
-        if settings.workspace is not None:
-            xmin, xmax, ymin, ymax = settings.workspace
-        else:
-            r, h = settings.max_reach, settings.resolution
-            xmin, xmax, ymin, ymax = -r - h, r + h, -r - h, r + h
-        return (math.floor((xmax - xmin) / settings.resolution) + 1.0) * (math.floor((ymax - ymin) / settings.resolution) + 1.0)
+from .planning import grid_cell_count, plan_path
 from .results import RunResult
 from .task_space import TaskSpace, slerp_path
 

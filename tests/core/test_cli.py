@@ -73,7 +73,7 @@ def test_failed_run_exits_1_and_still_writes_its_result(tmp_path) -> None:
     (["--set", "robot.initial_q_deg=[0, 0]"], "robot.initial_q_deg: needs one value per joint (5)"),
     (["--set", "robot.initial_q_deg=[0, 0, 0, 0, 120]"], "outside its limits"),
     (["--set", "robot.urdf=missing.urdf"], "URDF file not found"),
-    (["--set", "controller.method=newton"], "controller.method: must be one of wln, fps, ggpm, clik"),
+    (["--set", "controller.method=newton"], "controller.method: must be one of clik, fps, ggpm, wln"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, args, message) -> None:
     out = tmp_path / "never"

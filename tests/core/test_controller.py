@@ -114,26 +114,62 @@ def test_a_pose_target_turns_the_hand() -> None:
     assert step.orientation_error_rad <= np.radians(2.0) + 1e-12 and step.error_m <= ctrl.tolerance
 
 
-def test_a_target_is_reached_once_and_holding_costs_no_solve() -> None:
+def test_a_target_is_reached_once_and_holding_costs_fps_nothing() -> None:
     ctrl = case_study_2("controller.method=fps")
     ctrl.set_target([0.30, -0.02])
     q = ctrl.q0
     while not (step := ctrl.step(q, DT)).reached:
         q = step.q_next
-    ticks, counter = ctrl.ticks, ctrl.method.scheduler.counter
-    for _ in range(5):
+    assert step.moved and step.error_m <= ctrl.tolerance    # the reaching tick still servoes
+    q = step.q_next
+    counter, history = ctrl.method.scheduler.counter, len(ctrl.method.scheduler.history)
+    for _ in range(20):
         hold = ctrl.step(q, DT)
-        assert not hold.reached and hold.fault is None and not hold.moved
-        np.testing.assert_array_equal(hold.qdot, np.zeros(5))
-        np.testing.assert_array_equal(hold.q_next, q)
-    assert ctrl.ticks == ticks and ctrl.method.scheduler.counter == counter
-    ctrl.set_target([0.32, 0.06])          # a new target starts a new count
+        assert not hold.reached and hold.fault is None and hold.error_m <= ctrl.tolerance
+        q = hold.q_next
+    # Holding servoes on the target without counting FPS iterations (nor "fast" events).
+    assert ctrl.method.scheduler.counter == counter and len(ctrl.method.scheduler.history) == history
+
+
+def test_each_set_target_starts_a_new_fps_count() -> None:
+    ctrl = case_study_2("controller.method=fps")
+    ctrl.set_target([0.28, -0.12])
+    q = ctrl.q0
+    for _ in range(10):
+        q = ctrl.step(q, DT).q_next
+    assert ctrl.method.scheduler.counter == 10
+    ctrl.set_target([0.32, 0.06])          # before the first one was reached
     assert ctrl.method.scheduler.counter == 0
-    assert ctrl.step(q, DT).moved
+    ctrl.step(q, DT)
+    assert ctrl.method.scheduler.counter == 1
+
+
+def test_bad_ticks_are_refused_or_reported() -> None:
+    ctrl = case_study_2()
+    for dt in (0.0, -0.01, float("nan"), float("inf"), "0.01"):
+        with pytest.raises(ValueError, match="dt"):
+            ctrl.step(ctrl.q0, dt)
+    with pytest.raises(ValueError, match="needs 5 joint values"):
+        ctrl.step(np.zeros(4), DT)
+    step = ctrl.step([0.0, np.nan, 0.0, 0.0, 0.0], DT)     # a measurement gone bad: a fault
+    assert step.fault[0] == "non_finite" and "measured configuration" in step.fault[1] and not step.moved
+    assert ctrl.ticks == 0
+    with pytest.raises(ValueError, match="q0"):
+        fps_qp.Controller(ctrl.robot, ctrl.scene, ctrl.tasks, ctrl.limits, ctrl.method, q0=np.zeros(3))
+
+
+def test_a_reused_controller_starts_each_run_afresh() -> None:
+    config = fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml")
+    ctrl = fps_qp.Controller.from_config(config)
+    first = fps_qp.run(config, controller=ctrl)
+    second = fps_qp.run(config, controller=ctrl)
+    assert first.reached and second.reached
+    np.testing.assert_array_equal(first.trajectory_q, second.trajectory_q)
+    assert first.fps_weight_changes == second.fps_weight_changes
 
 
 def test_dt_may_vary_and_kinematics_are_reused(monkeypatch) -> None:
-    ctrl = case_study_2()
+    ctrl = case_study_2("controller.obstacle_dampers=true")
     calls = []
     real = type(ctrl.robot).state
     monkeypatch.setattr(type(ctrl.robot), "state", lambda self, q: calls.append(1) or real(self, q))
@@ -141,9 +177,25 @@ def test_dt_may_vary_and_kinematics_are_reused(monkeypatch) -> None:
     for dt in (0.004, 0.02, 0.011):
         step = ctrl.step(q, dt)
         np.testing.assert_allclose(step.q_next - q, step.qdot * dt, rtol=0, atol=1e-15)
+        # The joint box is one step of this dt: q_next stays inside the limits for any dt.
+        assert np.all(step.q_next <= ctrl.robot.upper + 1e-12) and np.all(step.q_next >= ctrl.robot.lower - 1e-12)
         q = step.q_next
     # One evaluation for q0, then one per tick at q_next (reused by the next tick).
     assert len(calls) == 4
+
+
+def test_the_damper_rate_is_per_second_and_never_past_the_margin() -> None:
+    from fps_qp.limits import ObstacleDamper
+    from fps_qp.tasks import Tick
+
+    ctrl = case_study_2()
+    here = ctrl.evaluate(np.radians([10, 30, 20, 10, 0]))
+    damper = ObstacleDamper(0.5, 0.002, 0.2, dt_ref=0.01)
+    margin = here.pairs.select(here.pairs.clearance < 0.2).clearance - 0.002
+    for dt in (0.001, 0.01, 0.02, 0.1):
+        h = damper.compute_qp_inequalities(Tick(here.state, here.pairs, dt)).h
+        # 50 1/s whatever dt is, held to the whole margin in one step for a long tick.
+        np.testing.assert_allclose(h, np.minimum(50.0, 1.0 / dt) * margin, rtol=1e-12)
 
 
 def test_faults_are_returned_not_raised(monkeypatch) -> None:

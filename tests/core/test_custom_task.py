@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import fps_qp
 
@@ -86,3 +87,53 @@ def test_a_method_registered_from_outside_is_used_by_name(monkeypatch) -> None:
     full = fps_qp.Controller.from_config(_case_study_2().replace({"controller.method": "wln"}))
     np.testing.assert_allclose(controller.step(controller.q0, 0.01).qdot, 0.5 * full.step(full.q0, 0.01).qdot,
                                rtol=1e-12)
+
+
+def test_a_subclass_of_a_built_in_task_is_evaluated_from_its_own_objective() -> None:
+    from fps_qp.tasks import DampingTask
+
+    class Heavier(DampingTask):
+        def compute_qp_objective(self, tick):
+            H, c = super().compute_qp_objective(tick)
+            return fps_qp.Objective(10 * H, c)
+
+    config = _case_study_2("controller.solver=closed-form", "controller.hard_joint_limits=false")
+    plain = fps_qp.Controller.from_config(config)
+    heavier = fps_qp.Controller.from_config(config)
+    heavier.tasks[-1] = Heavier(heavier.tasks[-1].weight)
+    tick = fps_qp.Tick(plain.evaluate(plain.q0).state, plain.evaluate(plain.q0).pairs, 0.01)
+    H_plain, _ = fps_qp.tasks.assemble_objective(plain.tasks, tick)
+    H_heavier, _ = fps_qp.tasks.assemble_objective(heavier.tasks, tick)
+    np.testing.assert_allclose(H_heavier - H_plain, 9 * plain.tasks[-1].weight * np.eye(5), rtol=1e-12)
+
+
+def test_a_task_returning_the_wrong_shapes_is_named() -> None:
+    class Broken(fps_qp.Task):
+        def compute_qp_objective(self, tick):
+            return fps_qp.Objective(np.eye(tick.n - 1), np.zeros(tick.n))
+
+    ctrl = fps_qp.Controller.from_config(_case_study_2())
+    ctrl.tasks.append(Broken(1.0))
+    with pytest.raises(ValueError, match="Broken.compute_qp_objective returned H of shape"):
+        ctrl.step(ctrl.q0, 0.01)
+
+
+def test_a_method_name_is_taken_once(monkeypatch) -> None:
+    from fps_qp.methods import registry
+
+    registry.method_names()
+    monkeypatch.setattr(registry, "_METHODS", dict(registry._METHODS))
+    wln = fps_qp.methods.get_method("wln")
+
+    class Mine(wln):
+        name = "wln"
+
+    with pytest.raises(ValueError, match="registered already"):
+        fps_qp.register_method(Mine)
+    assert fps_qp.register_method(replace=True)(Mine) is Mine and fps_qp.methods.get_method("wln") is Mine
+
+    class Nameless(wln):
+        pass
+
+    with pytest.raises(ValueError, match="needs its own class attribute name"):
+        fps_qp.register_method(Nameless)

@@ -30,7 +30,7 @@ def _timeless(path: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def both(tmp_path_factory) -> tuple[Path, Path]:
-    """The Panda experiment (FPS, 851 iterations) run once by each: (fps-qp run folder, compare
+    """The Panda experiment (FPS) run once by each: (fps-qp run folder, compare
     run folder, trajectories not kept)."""
     root = tmp_path_factory.mktemp("panda_files")
     spec = root / "spec.yaml"

@@ -126,7 +126,7 @@ def test_nan_and_inf_in_yaml_lists_are_rejected(tmp_path) -> None:
     ({"robot.planar_chain": {"link": 3}}, "robot.planar_chain.link", "did you mean 'links'"),
     ({"weights.zzz": 1}, "weights.zzz", "valid keys: primary"),
     # choices
-    ({"controller.method": "newton"}, "controller.method", "must be one of wln, fps, ggpm, clik"),
+    ({"controller.method": "newton"}, "controller.method", "must be one of clik, fps, ggpm, wln"),
     ({"planner.algorithm": "dijkstra"}, "planner.algorithm", "must be one of astar, descent"),
     ({"fps.function": "cubic"}, "fps.function", "must be one of linear, geometric, quadratic"),
     ({"fps.when_slow": "up"}, "fps.when_slow", "must be one of decrease, increase"),

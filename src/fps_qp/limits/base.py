@@ -49,7 +49,7 @@ class Limit:
 
     def bound_name(self, joint: int, side: str) -> str:
         """How ``active`` names this limit's bound on ``joint`` (``side``: lower or upper)."""
-        return f"{self.name} joint{joint + 1} {side}"
+        return f"joint{joint + 1} {side} ({self.name})"
 
     def row_names(self, tick: Tick) -> list[str]:
         """How ``active`` names the rows of :meth:`compute_qp_inequalities`, in order."""

@@ -10,12 +10,13 @@ __all__ = ["ObstacleDamper"]
 
 
 class ObstacleDamper(Limit):
-    """``J_ci qdot <= (xi / dt_ref) (c - d_s)`` for the pairs within ``influence``.
+    """``J_ci qdot <= min(xi / dt_ref, 1 / dt) (c - d_s)`` for the pairs within ``influence``.
 
     The clearance ``c`` changes at the rate ``-J_ci qdot``, so to first order one step of
     ``dt_ref`` closes at most the fraction ``xi`` of the margin ``c - d_s``; ``xi < 1`` leaves
     room for the curvature the linearisation misses. The rate ``xi / dt_ref`` [1/s] is fixed
-    at construction, so a controller called with a varying ``dt`` keeps the same damper.
+    at construction, so a controller called with a varying ``dt`` keeps the same damper;
+    a tick longer than ``dt_ref / xi`` is held to the whole margin, never past it.
 
     Args:
         gain: ``xi``, 0 < xi <= 1, per step of ``dt_ref``.
@@ -41,8 +42,10 @@ class ObstacleDamper(Limit):
             return None
         active = self._active(tick)
         G = active.rows(tick.state)
-        h = self.gain * (active.clearance - self.safety_distance) / self.dt_ref
-        return Constraint(G, h)
+        margin = active.clearance - self.safety_distance
+        if tick.dt * self.gain <= self.dt_ref:
+            return Constraint(G, self.gain * margin / self.dt_ref)
+        return Constraint(G, margin / tick.dt)
 
     def row_names(self, tick: Tick) -> list[str]:
         if not len(tick.pairs):

@@ -1,8 +1,8 @@
 """Differential IK methods by name: ``wln`` (Eq. 22 closed form, Eq. 19 as a QP), ``fps``
 (WLN with the Alg. 5 weight scheduler), ``ggpm`` (Eq. 23), ``clik`` (Eq. 28).
 
-The classes are imported on first use (:func:`get_method`), so that ``import fps_qp`` does
-not import the QP backends.
+The method classes register themselves by name (:mod:`.registry`); the built-in ones are
+imported on the first look-up.
 """
 
 from .base import Method

@@ -35,6 +35,9 @@ class Method:
 
     name = "method"
     solver_name = "closed-form"
+    #: The constraints of the last QP solve (what ``Step.active`` reads); None for a method
+    #: that solves without them.
+    last_constraints = None
     uses_limits = False
     closed_form_only = False
     config_sections: tuple[str, ...] = ()
@@ -46,7 +49,7 @@ class Method:
         Raises:
             ConfigError: A setting the method cannot honour.
         """
-        raise NotImplementedError
+        return cls()
 
     def step(self, tick: "Tick", tasks: "Sequence[Task]", limits: "Sequence[Limit]") -> np.ndarray:
         """Joint velocity [rad/s] for this tick, shape (n,).
@@ -67,6 +70,10 @@ class Method:
 
     def on_new_target(self) -> None:
         """Called when the controller is given a new target."""
+
+    def reset(self) -> None:
+        """Forget what earlier ticks left (a warm solver, a scheduler's state)."""
+        self.last_constraints = None
 
     @property
     def weight_changes(self) -> "list[WeightChange] | None":

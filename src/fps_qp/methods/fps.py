@@ -49,6 +49,10 @@ class FlexiblePrioritySolution(WeightedLeastNorm):
     def on_new_target(self) -> None:
         self.scheduler.restart_count()
 
+    def reset(self) -> None:
+        super().reset()
+        self.scheduler.reset()
+
     @property
     def weight_changes(self) -> list[WeightChange]:
         return self.scheduler.history

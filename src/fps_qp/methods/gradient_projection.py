@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..limits.base import Limit
 from ..tasks.base import Task, Tick
-from ..tasks.primary import EndEffectorTask
+from ..tasks.primary import EndEffectorTask, end_effector_task
 from .base import Method
 from .potential import SecondaryPotential
 from .registry import register_method
@@ -23,14 +23,6 @@ def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
     """``J^+ = J^T (J J^T + rho^2 I)^{-1}`` (Eq. 9) [rad/m for a position task]."""
     m = J.shape[0]
     return np.linalg.solve(J @ J.T + damping**2 * np.eye(m), J).T
-
-
-def primary_task(tasks: Sequence[Task]) -> EndEffectorTask:
-    """The end-effector task of a task list (the one the gradient methods project around)."""
-    for task in tasks:
-        if isinstance(task, EndEffectorTask):
-            return task
-    raise ValueError("the gradient-projection methods need an EndEffectorTask among the tasks")
 
 
 @register_method
@@ -77,7 +69,7 @@ class GradientProjection(Method):
         return task.commanded_velocity(tick.state)
 
     def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:
-        task = primary_task(tasks)
+        task = end_effector_task(tasks)
         J = task.jacobian(tick.state)
         J_pinv = damped_pseudo_inverse(J, self.damping)
         primary = J_pinv @ self.primary_velocity(task, tick)

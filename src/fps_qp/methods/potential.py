@@ -115,7 +115,6 @@ class SecondaryPotential:
         pairs = tick.pairs
         if d0 <= 0 or not len(pairs):
             return pairs.select(np.zeros(len(pairs), bool))
-        # A pair in contact has no finite potential; clamp its clearance (the loop has failed by then).
         return pairs.select(pairs.clearance < d0)
 
     def value(self, tick: Tick, J: np.ndarray, rows: tuple[int, ...]) -> float:
@@ -138,7 +137,7 @@ class SecondaryPotential:
             grad[~self._limited] = 0.0   # a continuous joint has no limit to keep away from
         active = self._active(tick)
         if len(active):
-            c = np.maximum(active.clearance, 1e-6)
+            c = np.maximum(active.clearance, 1e-6)   # a pair in contact has no finite potential (the run has failed)
             # dc/dq = u^T J_sc = -J_c, so d/dq eta (1/c - 1/d0)^2 = 2 eta (1/c - 1/d0) / c^2 * J_c.
             coef = 2 * self.obstacle_gain * (1 / c - 1 / self.influence) / c**2
             grad += coef @ active.rows(tick.state)

@@ -6,7 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import ConfigError, NoSolutionFound
+from ..errors import NoSolutionFound
 from ..limits.base import Limit, QpConstraints, gather_constraints
 from ..tasks.base import Task, Tick, assemble_objective
 from .base import Method
@@ -74,7 +74,6 @@ class WeightedLeastNorm(Method):
     def __init__(self, profile: SolverProfile | None = None) -> None:
         self.profile = profile
         self._warm = None   # the warm backend (profile.warm), built at the first QP step
-        #: The constraints of the last QP solve (what ``Step.active`` reads), or None.
         self.last_constraints: QpConstraints | None = None
 
     @classmethod
@@ -90,6 +89,10 @@ class WeightedLeastNorm(Method):
     def uses_limits(self) -> bool:
         return self.profile is not None
 
+    def reset(self) -> None:
+        super().reset()
+        self._warm = None
+
     def warm_up(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
         """Assemble one objective (no solve, no state change): compiles the task kernels."""
         assemble_objective(list(tasks), tick)
@@ -98,8 +101,7 @@ class WeightedLeastNorm(Method):
         H, c = assemble_objective(list(tasks), tick)
         if self.profile is None:
             if limits:
-                raise ConfigError("controller.solver", "hard limits need a QP solver; the closed form cannot "
-                                  "enforce them")
+                raise ValueError("hard limits need a QP solver; the closed form cannot enforce them")
             return solve_closed_form(H, c)
         cons = self.last_constraints = gather_constraints(limits, tick)
         if self.profile.warm:

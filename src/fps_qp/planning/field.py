@@ -1,171 +1,92 @@
-"""The planning grid and the potential field of Alg. 1, vectorised.
+"""The potential field of Alg. 1 (Eq. 1-5) on a grid of any dimension, vectorised.
 
-Pure functions: each takes a :class:`Grid` and returns an array of shape ``grid.shape ==
-(nx, ny)`` indexed ``[i, j]`` for the cell at ``(grid.x[i], grid.y[j])``, as the paper's
-``F(q)[x, y]``. For an image with x to the right, plot the transpose:
-``pcolormesh(grid.x, grid.y, U.T)``. All lengths in metres.
+Pure functions: each takes a :class:`~fps_qp.planning.grid.Grid` and returns an array of
+shape ``grid.shape``. Obstacles are measured in the axes they have: a sphere in x-y-z, a
+vertical cylinder (infinite height) in x-y only, so that its distance broadcasts over z; on
+a planar grid everything is in x-y (a sphere there is its disc in the plane). All lengths in
+metres.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from fps_qp.planning.grid import Grid
 from fps_qp.planning.settings import PlannerSettings
 from fps_qp.scene import Obstacle
 
 __all__ = [
-    "Grid",
-    "make_grid",
     "attractive_field",
-    "repulsive_field",
-    "repulsive_from_distances",
-    "potential_field",
-    "clearance_field",
     "blocked_mask",
+    "clearance_field",
+    "norm",
+    "obstacle_axes",
+    "point_distance",
+    "potential_field",
+    "repulsive_field",
 ]
 
 
-@dataclass(frozen=True, eq=False)
-class Grid:
-    """A regular grid of cell centres over a rectangular workspace.
+def obstacle_axes(obstacle: Obstacle, ndim: int) -> int:
+    """How many leading axes an obstacle's distance reads on a ``ndim``-D grid: 3 for a
+    sphere in 3-D, else 2 (a vertical cylinder's distance ignores z)."""
+    return min(obstacle.center.size, ndim)
 
-    Attributes:
-        x: Cell-centre x coordinates [m], shape (nx,), increasing by ``resolution``.
-        y: Cell-centre y coordinates [m], shape (ny,), increasing by ``resolution``.
-        resolution: Cell size ``h`` [m].
+
+def norm(components: Sequence[np.ndarray]) -> np.ndarray:
+    """Euclidean norm of broadcastable coordinate differences [m]: ``hypot`` for two (exact
+    where the squares would under- or overflow; the planar planner's paths are computed with
+    it), the square root of the sum of squares for three (numpy has no 3-argument hypot)."""
+    if len(components) == 2:
+        distance: np.ndarray = np.hypot(*components)
+        return distance
+    return np.sqrt(sum(c * c for c in components))
+
+
+def point_distance(grid: Grid, point: np.ndarray) -> np.ndarray:
+    """Distance [m] of every cell centre to ``point`` over its first ``len(point)`` axes,
+    broadcastable to ``grid.shape`` (shape ``(n_x, n_y, 1)`` for an x-y point on a 3-D grid).
     """
-
-    x: np.ndarray
-    y: np.ndarray
-    resolution: float
-
-    def __post_init__(self) -> None:
-        for name in ("x", "y"):
-            values = np.array(getattr(self, name), dtype=float).reshape(-1)
-            values.setflags(write=False)
-            object.__setattr__(self, name, values)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """``(nx, ny)``: the shape of every field on this grid."""
-        return (self.x.size, self.y.size)
-
-    def points(self) -> np.ndarray:
-        """Every cell centre [m], shape (nx, ny, 2)."""
-        xx, yy = np.meshgrid(self.x, self.y, indexing="ij")
-        return np.stack([xx, yy], axis=-1)
-
-    def contains(self, point: np.ndarray) -> bool:
-        """Whether ``point`` [m] lies on the grid (within half a cell of a cell centre)."""
-        px, py = np.asarray(point, dtype=float).reshape(2)
-        half = 0.5 * self.resolution + 1e-12  # a point on the outer cell edge is on the grid
-        return bool(
-            self.x[0] - half <= px <= self.x[-1] + half
-            and self.y[0] - half <= py <= self.y[-1] + half
-        )
-
-    def cell_of(self, point: np.ndarray) -> tuple[int, int]:
-        """Index ``(i, j)`` of the cell whose centre is nearest to ``point``.
-
-        Args:
-            point: Position [m], shape (2,).
-
-        Raises:
-            ValueError: The point lies off the grid.
-        """
-        if not self.contains(point):
-            raise ValueError(f"point {np.asarray(point).tolist()} m lies outside the grid")
-        px, py = np.asarray(point, dtype=float).reshape(2)
-        i = round((px - self.x[0]) / self.resolution)
-        j = round((py - self.y[0]) / self.resolution)
-        return (min(max(i, 0), self.x.size - 1), min(max(j, 0), self.y.size - 1))
-
-    def point_of(self, i: int, j: int) -> np.ndarray:
-        """Centre [m] of cell ``(i, j)``, shape (2,)."""
-        return np.array([self.x[i], self.y[j]])
+    point = np.asarray(point, dtype=float).reshape(-1)
+    axes = grid.open_axes(point.size)
+    return norm([axis - c for axis, c in zip(axes, point)])
 
 
-def make_grid(settings: PlannerSettings, start: np.ndarray, goal: np.ndarray) -> Grid:
-    """The grid over ``settings.workspace``, or over the square bounding the arm's reach.
-
-    The grid is aligned on the goal: one cell centre is ``goal`` exactly, as on the paper's
-    grid, where the goal's cell holds the minimum of the field (Fig. 3). Otherwise a goal on
-    a cell boundary would leave two cells with the same lowest ``U_att``, and the descent
-    (Alg. 2) could stop on the wrong one. Cell centres step by ``settings.resolution`` and
-    lie inside the workspace. The default workspace is the square ``[-R, R]^2`` grown by
-    one cell, so that a stretched arm's tip (at ``R``) lies on the grid.
-
-    Args:
-        settings: Planner settings (``resolution``, ``workspace``, ``max_reach``).
-        start: Tip start [m], shape (2,); sizes the default workspace when ``max_reach``
-            is ``None``.
-        goal: Tip goal [m], shape (2,): a cell centre of the grid.
-
-    Raises:
-        ValueError: The default workspace would be empty (start and goal at the base) or
-            holds no cell.
-    """
-    h = settings.resolution
-    if settings.workspace is not None:
-        xmin, xmax, ymin, ymax = settings.workspace
-    else:
-        if settings.max_reach is not None:
-            reach = settings.max_reach
-        else:
-            reach = max(float(np.linalg.norm(start)), float(np.linalg.norm(goal)))
-        if reach <= 0:
-            raise ValueError("cannot size the default workspace: start and goal at the base")
-        xmin, xmax, ymin, ymax = -reach - h, reach + h, -reach - h, reach + h
-    goal = np.asarray(goal, dtype=float).reshape(2)
-    axes = []
-    for low, high, anchor in ((xmin, xmax, goal[0]), (ymin, ymax, goal[1])):
-        # The slack keeps a bound that lies on the grid up to rounding.
-        first = anchor - h * math.floor((anchor - low) / h + 1e-9)
-        count = math.floor((high - first) / h + 1e-9) + 1
-        if count < 1:
-            raise ValueError(f"the workspace {settings.workspace!r} holds no grid cell")
-        axes.append(first + h * np.arange(count))
-    return Grid(x=axes[0], y=axes[1], resolution=h)
+def _obstacle_distance(grid: Grid, obstacle: Obstacle) -> np.ndarray:
+    """Distance [m] of every cell centre to an obstacle's centre (sphere) or axis (cylinder)."""
+    return point_distance(grid, obstacle.center[:obstacle_axes(obstacle, grid.ndim)])
 
 
 def attractive_field(grid: Grid, goal: np.ndarray, xi: float) -> np.ndarray:
     """Conic attractive field, Eq. (1) with ``k = 1``: ``U_att = 0.5 * xi * ||s_goal - s||``.
 
+    Its force is Eq. (2), ``F_att = -grad U_att``: the downhill direction the descent
+    (Alg. 2) follows on the grid.
+
     Args:
         grid: The grid.
-        goal: Goal ``s_goal`` [m], shape (2,).
+        goal: Goal ``s_goal`` [m], shape (d,).
         xi: Attractive gain ``xi`` [1/m].
 
     Returns:
-        ``U_att`` at every cell, shape (nx, ny); its minimum is at the cell nearest the goal.
+        ``U_att`` at every cell, shape ``grid.shape``; its minimum is at the goal's cell.
     """
-    goal = np.asarray(goal, dtype=float).reshape(2)
-    dx = grid.x[:, None] - goal[0]
-    dy = grid.y[None, :] - goal[1]
-    u_att: np.ndarray = 0.5 * xi * np.hypot(dx, dy)
+    u_att: np.ndarray = 0.5 * xi * point_distance(grid, goal)
     return u_att
-
-
-def _centre_distance(grid: Grid, obstacle: Obstacle) -> np.ndarray:
-    """Distance [m] of every cell centre to the obstacle's centre, shape (nx, ny)."""
-    cx, cy = obstacle.center
-    distance: np.ndarray = np.hypot(grid.x[:, None] - cx, grid.y[None, :] - cy)
-    return distance
 
 
 def clearance_field(grid: Grid, obstacles: Sequence[Obstacle]) -> np.ndarray:
     """Distance [m] of every cell centre to the nearest obstacle surface (negative inside).
 
     Returns:
-        Shape (nx, ny); ``+inf`` everywhere when there are no obstacles.
+        Shape ``grid.shape``; ``+inf`` everywhere when there are no obstacles.
     """
     clearance = np.full(grid.shape, np.inf)
     for obstacle in obstacles:
-        np.minimum(clearance, _centre_distance(grid, obstacle) - obstacle.radius, out=clearance)
+        np.minimum(clearance, _obstacle_distance(grid, obstacle) - obstacle.radius, out=clearance)
     return clearance
 
 
@@ -174,25 +95,25 @@ def repulsive_field(grid: Grid, obstacles: Sequence[Obstacle], eta: float, d0: f
 
     With ``d`` the distance of a cell centre from an obstacle's surface [m], each obstacle
     contributes ``eta * (1/d - 1/d0)^2`` for ``0 < d <= d0``, 0 for ``d > d0`` and
-    ``+inf`` for ``d <= 0`` (inside the obstacle or on its surface).
+    ``+inf`` for ``d <= 0`` (inside the obstacle or on its surface). Its force, Eq. (4),
+    points away from the obstacle.
 
     Args:
         grid: The grid.
-        obstacles: Circular obstacles.
+        obstacles: Spheres and vertical cylinders.
         eta: Repulsive gain ``eta`` [m^2] (Eq. 3).
         d0: Influence distance ``d0`` [m], from the surface.
 
     Returns:
-        ``U_rep`` at every cell, shape (nx, ny), ``>= 0``.
+        ``U_rep`` at every cell, shape ``grid.shape``, ``>= 0``.
     """
-    return repulsive_from_distances((_centre_distance(grid, o) - o.radius for o in obstacles), grid.shape,
-                                    eta, d0)
+    distances = (_obstacle_distance(grid, o) - o.radius for o in obstacles)
+    return _repulsive_sum(distances, grid.shape, eta, d0)
 
 
-def repulsive_from_distances(surface_distances, shape: tuple[int, ...], eta: float, d0: float) -> np.ndarray:
-    """Eq. (3) summed over the obstacles, from each obstacle's distance-to-surface array [m]
-    (broadcast to ``shape``): the body of :func:`repulsive_field` on any grid (the 3-D
-    planner's too). ``+inf`` where a distance is <= 0."""
+def _repulsive_sum(surface_distances: Iterable[np.ndarray], shape: tuple[int, ...], eta: float,
+                   d0: float) -> np.ndarray:
+    """Eq. (3) summed over the obstacles, from each one's distance-to-surface array [m]."""
     u_rep = np.zeros(shape)
     for d in surface_distances:  # vectorised over the cells; obstacles are few
         d = np.broadcast_to(d, shape)
@@ -205,17 +126,18 @@ def repulsive_from_distances(surface_distances, shape: tuple[int, ...], eta: flo
 def potential_field(
     grid: Grid, goal: np.ndarray, obstacles: Sequence[Obstacle], settings: PlannerSettings
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The field of Alg. 1: ``U = U_att + U_rep`` (Eq. 1 and 3).
+    """The field of Alg. 1: ``U = U_att + U_rep`` (Eq. 1 and 3), the matrix ``F(q)`` of
+    Eq. (5), whose forces (Eq. 2 and 4) the paper sums.
 
     Args:
         grid: The grid.
-        goal: Goal [m], shape (2,).
-        obstacles: Circular obstacles.
+        goal: Goal [m], shape (d,).
+        obstacles: Spheres and vertical cylinders.
         settings: ``attractive_gain`` (``xi``), ``repulsive_gain`` (``eta``) and
             ``influence`` (``d0``).
 
     Returns:
-        ``(U_att, U_rep, U)``, each of shape (nx, ny).
+        ``(U_att, U_rep, U)``, each of shape ``grid.shape``.
     """
     u_att = attractive_field(grid, goal, settings.attractive_gain)
     u_rep = repulsive_field(grid, obstacles, settings.repulsive_gain, settings.influence)
@@ -228,36 +150,40 @@ def blocked_mask(
     clearance: float,
     min_reach: float = 0.0,
     max_reach: float | None = None,
+    base: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Cells the tip may not pass: too near an obstacle, or outside the reach annulus.
+    """Cells the tip may not pass: too near an obstacle, or outside the reach annulus/shell.
 
-    A cell is blocked when its centre lies closer than ``sqrt((r + clearance)^2 + h^2/2)``
-    to the centre of an obstacle of radius ``r``. The ``h^2/2`` makes the guarantee hold for
-    the path, not just its cells: a step between two free 8-neighbours is a chord of length
-    at most ``h sqrt(2)``, and such a chord stays ``clearance`` away from the surface. It
-    costs a margin of about ``h^2 / (4 (r + clearance))``: 0.05 mm for a 12 mm obstacle on
-    the default 2 mm grid with 10 mm clearance. The same holds for the inner circle of the
-    reach annulus; the outer disc is convex. Cells outside the workspace do not exist: the
-    grid is the workspace.
+    A cell is blocked when its centre lies closer than ``sqrt((r + clearance)^2 + d h^2/4)``
+    to the centre (or axis) of an obstacle of radius ``r``, ``d`` the grid's dimension. The
+    ``d h^2/4`` makes the guarantee hold for the path, not just its cells: a step between
+    two free neighbours is a chord of length at most ``h sqrt(d)``, and such a chord stays
+    ``clearance`` away from the surface. It costs a margin of about ``d h^2 / (8 (r +
+    clearance))``: 0.05 mm for a 12 mm obstacle on the planar 2 mm grid with 10 mm
+    clearance. The same holds for the inner ball of the reach shell around ``base``; cells
+    farther than ``max_reach`` from it are blocked (the ball is convex). Cells outside the
+    workspace do not exist: the grid is the workspace.
 
     Args:
         grid: The grid.
-        obstacles: Circular obstacles.
+        obstacles: Spheres and vertical cylinders.
         clearance: Minimum distance of the tip from every obstacle surface [m].
-        min_reach: Inner radius of the reach annulus around the base (origin) [m].
-        max_reach: Outer radius [m]; ``None`` for no outer limit.
+        min_reach: Inner radius of the reach shell around ``base`` [m].
+        max_reach: Outer radius [m]; None for no outer limit.
+        base: Arm base [m], shape (d,); the origin when None.
 
     Returns:
-        Boolean array, shape (nx, ny), True where blocked.
+        Boolean array, shape ``grid.shape``, True where blocked.
     """
-    h2 = grid.resolution**2
+    half_chord2 = 0.25 * grid.ndim * grid.resolution**2
     blocked = np.zeros(grid.shape, dtype=bool)
     for obstacle in obstacles:
-        keep_out = math.sqrt((obstacle.radius + clearance) ** 2 + 0.5 * h2)
-        blocked |= _centre_distance(grid, obstacle) < keep_out
-    base_distance = np.hypot(grid.x[:, None], grid.y[None, :])
-    if min_reach > 0:
-        blocked |= base_distance < math.sqrt(min_reach**2 + 0.5 * h2)
-    if max_reach is not None:
-        blocked |= base_distance > max_reach
+        keep_out = math.sqrt((obstacle.radius + clearance) ** 2 + half_chord2)
+        blocked |= _obstacle_distance(grid, obstacle) < keep_out
+    if min_reach > 0 or max_reach is not None:
+        base_distance = point_distance(grid, np.zeros(grid.ndim) if base is None else base)
+        if min_reach > 0:
+            blocked |= base_distance < math.sqrt(min_reach**2 + half_chord2)
+        if max_reach is not None:
+            blocked |= base_distance > max_reach
     return blocked

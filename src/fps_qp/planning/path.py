@@ -1,17 +1,24 @@
-"""Post-processing of a planned path ``P`` (r x 2) [m]: resampling and thinning."""
+"""Post-processing of a planned path ``P`` (r x d) [m]: the taut-path step, resampling,
+thinning. Obstacles are measured as in :mod:`fps_qp.planning.field`: a sphere in x-y-z, a
+vertical cylinder in x-y only, everything in x-y on a planar path."""
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["path_length", "resample_path", "resample_polyline", "simplify_collinear", "pull_taut"]
+from fps_qp.planning.field import obstacle_axes
+from fps_qp.scene import Obstacle
+
+__all__ = ["path_length", "pull_taut", "resample_path", "simplify_collinear"]
 
 
 def path_length(path: np.ndarray) -> float:
-    """Arc length [m] of the polyline through the waypoints ``path`` (r, 2), or (r, d)."""
-    return float(np.sum(_step_lengths(np.asarray(path, dtype=float))))
+    """Arc length [m] of the polyline through the waypoints ``path``, shape (r, d)."""
+    return float(np.sum(_step_lengths(_as_path(path))))
 
 
 def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
@@ -23,21 +30,16 @@ def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
     polyline; the chords between them cut its corners, by at most ``spacing / 2``.
 
     Args:
-        path: Waypoints [m], shape (r, 2), r >= 1.
+        path: Waypoints [m], shape (r, d) with d = 2 or 3, r >= 1.
         spacing: Largest arc length between consecutive waypoints [m], > 0.
 
     Returns:
-        Shape (n + 1, 2); ``path[:1]`` when the path has zero length.
+        Shape (n + 1, d); ``path[:1]`` when the path has zero length.
 
     Raises:
-        ValueError: ``spacing`` is not a positive number, or ``path`` is not (r, 2), r >= 1.
+        ValueError: ``spacing`` is not a positive number, or ``path`` is not (r, d).
     """
-    return resample_polyline(_as_path(path), spacing)
-
-
-def resample_polyline(path: np.ndarray, spacing: float) -> np.ndarray:
-    """:func:`resample_path` for a polyline of any dimension, shape (r, d), r >= 1 (the
-    3-D planner's paths too)."""
+    path = _as_path(path)
     if not (math.isfinite(spacing) and spacing > 0):
         raise ValueError(f"spacing must be a finite number > 0, got {spacing!r}")
     steps = _step_lengths(path)
@@ -54,49 +56,68 @@ def resample_polyline(path: np.ndarray, spacing: float) -> np.ndarray:
     return resampled
 
 
+def _obstacle_groups(obstacles: Sequence[Obstacle], ndim: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """``(axes k, centres (m, k), radii (m,))`` for the obstacles measured in k axes."""
+    groups = []
+    for k in sorted({obstacle_axes(o, ndim) for o in obstacles}):
+        members = [o for o in obstacles if obstacle_axes(o, ndim) == k]
+        centers = np.array([o.center[:k] for o in members], dtype=float).reshape(-1, k)
+        groups.append((k, centers, np.array([o.radius for o in members], dtype=float)))
+    return groups
+
+
 def _segment_clearance(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Clearance of the segments ``a -> b[j]`` from the obstacle surfaces, shape (p, k).
+    """Clearance [m] of the segments ``a -> b[j]`` from the spheres (centres, radii) in
+    their own axes, shape (p, m).
 
     Args:
-        a: Common start, shape (2,).
-        b: Ends, shape (p, 2).
-        centers: Circle centres, shape (k, 2).
-        radii: Circle radii, shape (k,) (0 for a point).
+        a: Common start, shape (k,).
+        b: Ends, shape (p, k).
+        centers: Centres, shape (m, k).
+        radii: Radii, shape (m,) (0 for a point).
     """
-    seg = b - a                                            # (p, 2)
-    rel = centers[None, :, :] - a[None, None, :]           # (1, k, 2)
+    seg = b - a                                            # (p, k)
+    rel = centers[None, :, :] - a[None, None, :]           # (1, m, k)
     len2 = np.maximum((seg * seg).sum(axis=1), 1e-300)[:, None]
     t = np.clip((rel * seg[:, None, :]).sum(axis=2) / len2, 0.0, 1.0)
     closest = a + t[..., None] * seg[:, None, :]
     return np.linalg.norm(closest - centers[None, :, :], axis=2) - radii[None, :]
 
 
-def pull_taut(path: np.ndarray, centers: np.ndarray, radii: np.ndarray, min_reach: float = 0.0) -> np.ndarray:
+def pull_taut(
+    path: np.ndarray,
+    obstacles: Sequence[Obstacle],
+    min_reach: float = 0.0,
+    base: np.ndarray | None = None,
+) -> np.ndarray:
     """Shortcut a grid path by line of sight ("string pulling"), never closer to an obstacle.
 
     From each kept waypoint, jump to the farthest later waypoint that a straight segment
     reaches while staying at least as far from every obstacle surface as the stretch of
-    path it replaces (and ``min_reach`` from the base; the reach disc is convex, so its
+    path it replaces, and ``min_reach`` from ``base`` (the reach ball is convex, so its
     outer radius needs no check). The path then follows straight lines instead of the
-    grid's eight directions, while keeping the distance the A* cost bought: leaving the
+    grid's neighbour directions, while keeping the distance the A* cost bought: leaving the
     paper's stretched start along -x, a singular direction of the arm, is what an
     8-connected path does and what the taut one does not.
 
     Args:
-        path: Collision-free waypoints [m], shape (r, 2).
-        centers: Obstacle centres [m], shape (k, 2).
-        radii: Obstacle radii [m], shape (k,).
-        min_reach: Inner radius of the reachable annulus [m].
+        path: Collision-free waypoints [m], shape (r, d).
+        obstacles: Spheres and vertical cylinders.
+        min_reach: Inner radius of the reach shell around ``base`` [m].
+        base: Arm base [m], shape (d,); the origin when None.
 
     Returns:
-        The kept waypoints, first and last included, shape (r', 2).
+        The kept waypoints, first and last included, shape (r', d).
     """
     path = _as_path(path)
+    ndim = path.shape[1]
+    base = np.zeros(ndim) if base is None else np.asarray(base, dtype=float).reshape(ndim)
+    groups = _obstacle_groups(obstacles, ndim)
+    point_clearance = np.full(path.shape[0], np.inf)
+    for k, centers, radii in groups:
+        distance = np.linalg.norm(path[:, None, :k] - centers[None, :, :], axis=2) - radii[None, :]
+        point_clearance = np.minimum(point_clearance, distance.min(axis=1))
     last = path.shape[0] - 1
-    if centers.size:
-        point_clearance = (np.linalg.norm(path[:, None, :] - centers[None, :, :], axis=2) - radii[None, :]).min(axis=1)
-    else:
-        point_clearance = np.full(path.shape[0], np.inf)
     kept = [0]
     i = 0
     while i < last:
@@ -106,10 +127,11 @@ def pull_taut(path: np.ndarray, centers: np.ndarray, radii: np.ndarray, min_reac
         # must not license a shortcut that skims an obstacle at its own distance).
         required = np.minimum.accumulate(point_clearance[i + 1:])
         free = np.ones(ends.shape[0], dtype=bool)
-        if centers.size:
-            free &= _segment_clearance(path[i], ends, centers, radii).min(axis=1) >= required - 1e-12
+        for k, centers, radii in groups:
+            clearance = _segment_clearance(path[i, :k], ends[:, :k], centers, radii).min(axis=1)
+            free &= clearance >= required - 1e-12
         if min_reach > 0:
-            free &= _segment_clearance(path[i], ends, np.zeros((1, 2)), np.zeros(1))[:, 0] >= min_reach
+            free &= _segment_clearance(path[i], ends, base[None, :], np.zeros(1))[:, 0] >= min_reach
         free[0] = True  # consecutive waypoints are always joined: the grid path itself is free
         i = i + 1 + int(np.flatnonzero(free)[-1])
         kept.append(i)
@@ -124,11 +146,11 @@ def simplify_collinear(path: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
     waypoint always stay.
 
     Args:
-        path: Waypoints [m], shape (r, 2), r >= 1.
+        path: Waypoints [m], shape (r, d), r >= 1.
         tolerance: Largest ``|sin|`` of the turn angle [-] that still counts as straight.
 
     Returns:
-        Shape (r', 2), r' <= r.
+        Shape (r', d), r' <= r.
     """
     path = _as_path(path)
     moving = np.any(np.diff(path, axis=0) != 0, axis=1)
@@ -137,24 +159,24 @@ def simplify_collinear(path: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
         return path.copy()
     into, out = np.diff(path, axis=0)[:-1], np.diff(path, axis=0)[1:]
     norms = np.linalg.norm(into, axis=1) * np.linalg.norm(out, axis=1)
-    cross = into[:, 0] * out[:, 1] - into[:, 1] * out[:, 0]
+    # |into x out| in any dimension: the norm of the wedge product's components
+    wedge = [into[:, a] * out[:, b] - into[:, b] * out[:, a]
+             for a, b in itertools.combinations(range(path.shape[1]), 2)]
+    cross = np.sqrt(np.sum(np.square(wedge), axis=0))
     dot = np.sum(into * out, axis=1)
-    straight = (np.abs(cross) <= tolerance * norms) & (dot > 0)
+    straight = (cross <= tolerance * norms) & (dot > 0)
     simplified: np.ndarray = path[np.concatenate([[True], ~straight, [True]])]
     return simplified
 
 
 def _as_path(path: np.ndarray) -> np.ndarray:
     path = np.asarray(path, dtype=float)
-    if path.ndim != 2 or path.shape[1] != 2 or path.shape[0] < 1:
-        raise ValueError(f"a path must have shape (r, 2) with r >= 1, got {path.shape}")
+    if path.ndim != 2 or path.shape[1] not in (2, 3) or path.shape[0] < 1:
+        raise ValueError(f"a path must have shape (r, d) with d = 2 or 3 and r >= 1, got {path.shape}")
     return path
 
 
 def _step_lengths(path: np.ndarray) -> np.ndarray:
-    steps = np.diff(path, axis=0)
-    if steps.shape[1] != 2:
-        return np.linalg.norm(steps, axis=1)
-    # hypot, not norm: a tiny step must not underflow to zero length
-    lengths: np.ndarray = np.hypot(steps[:, 0], steps[:, 1])
+    # hypot, not the root of the squares: a tiny step must not underflow to zero length
+    lengths: np.ndarray = np.hypot.reduce(np.diff(path, axis=0), axis=1)
     return lengths

@@ -26,7 +26,7 @@ class PlannerSettings:
             greedy descent of Alg. 2, which stalls in local minima of the field; ``"none"``:
             no planner, the straight line from start to goal (resampled at ``resolution``).
         resolution: Grid cell size ``h`` [m]. 2 mm puts about 340 x 340 cells over the
-            reach of the paper's 335 mm arm.
+            reach of the paper's 335 mm arm; 1 cm is typical in 3-D.
         attractive_gain: ``xi`` of Eq. (1) with ``k = 1`` (conic field) [1/m, so that U is
             dimensionless]: ``U_att = 0.5 * xi * ||s_goal - s||``.
         repulsive_gain: ``eta`` of Eq. (3) [m^2]. The default 1e-5 makes the repulsive
@@ -46,20 +46,22 @@ class PlannerSettings:
             gives the shortest grid path, hugging the clearance boundary; the default 1.0
             makes moving along the clearance boundary cost 5 times as much as in the open,
             so the path keeps away from obstacles where a short detour allows it.
-        workspace: ``(xmin, xmax, ymin, ymax)`` [m] of the grid, with ``zmin, zmax`` after
-            them for a 3-D task; ``None`` takes the square
-            ``[-R, R]^2`` that bounds the arm's reach ``R`` (``max_reach``, or when that is
-            ``None`` the larger of ``||start||`` and ``||goal||``; the base is at the origin),
-            grown by one cell so that the tip of the stretched arm lies on the grid. In 3-D
-            the default is the box around start and goal grown by ``max(0.25 R, 0.1 m)`` on
-            every side, inside the cube of half-width ``R`` around the base.
-        max_reach: Outer radius [m] of the arm's reachable annulus around the base; cells
-            beyond it are blocked. ``None``: no outer limit.
-        min_reach: Inner radius [m] of the reachable annulus; cells nearer the base are
-            blocked. 0: no inner limit.
+        workspace: ``(xmin, xmax, ymin, ymax)`` [m] of a planar grid, with ``zmin, zmax``
+            after them for a 3-D task (the count must match the task's dimension); ``None``
+            takes the box ``base +/- (R + h)`` on every axis around the arm's base, with
+            ``R`` the arm's reach (``max_reach``, or when that is ``None`` the larger
+            distance of start and goal from the base) grown by one cell so that the tip of
+            the stretched arm lies on the grid. In 3-D that cube would hold ~10^7 cells at
+            1 cm, so it is cropped to the box around start and goal grown by
+            ``max(0.25 R, 0.1 m)`` on every side; the planar square (~10^5 cells at 2 mm)
+            is kept whole, and the field figure shows all of it.
+        max_reach: Outer radius [m] of the arm's reachable annulus (shell in 3-D) around
+            the base; cells beyond it are blocked. ``None``: no outer limit.
+        min_reach: Inner radius [m] of the reachable annulus (shell); cells nearer the base
+            are blocked. 0: no inner limit.
         smoothing: A* only: pull the grid path taut by line of sight, never closer to an
             obstacle than the grid path was, then resample it at ``resolution``, so that
-            the path runs straight instead of in the grid's eight directions.
+            the path runs straight instead of in the grid's 8 (26 in 3-D) directions.
         waypoint_spacing: ``None`` keeps every grid cell of the path as waypoint, as the
             paper does; otherwise the path is resampled to this arc length [m], keeping the
             start and the goal exactly.

@@ -75,8 +75,9 @@ def _field(run: _Run):
     if settings.max_reach is None:
         settings = dataclasses.replace(settings, max_reach=run.robot.reach)
     start, path = run.record.tip_position[0], run.record.path_position
+    base = run.robot.state(run.record.q[0]).joint_points[0, :2]
     try:
-        field, note = plan_field(start, run.goal, run.scene.obstacles, settings), None
+        field, note = plan_field(start, run.goal, run.scene.obstacles, settings, base=base), None
     except (FpsQpError, ValueError) as err:
         field, note = None, f"no field: {err}"
     arrays = (field.x, field.y, field.potential, field.blocked) if field is not None else (None,) * 4

@@ -118,6 +118,15 @@ class FpsScheduler:
             self._change(self.settings.when_slow == "decrease", iteration, waypoint)
             self.counter = 0
 
+    def reset(self) -> None:
+        """Back to the configured weights, scale 1, no history."""
+        self.scale = 1.0
+        self.counter = 0
+        self.streak = 0
+        self.history = []
+        for task in self.chosen:
+            task.weight = task.base_weight
+
     def restart_count(self) -> None:
         """A new target: its count starts from zero (a no-op right after a reached one)."""
         self.counter = 0

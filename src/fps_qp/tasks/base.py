@@ -3,8 +3,7 @@
 The shape is the one Pink and mink use: a task owns its error and Jacobian and returns its
 term of the QP objective, ``1/2 qdot^T H qdot - c^T qdot``; the method sums the terms of a
 list of tasks. A task written outside fps-qp needs only :meth:`Task.compute_qp_objective`.
-The built-in tasks also add their terms in place through a compiled kernel
-(:meth:`Task.add_qp_objective`): the same equation, evaluated without temporaries.
+Each built-in task writes its term once, as a compiled kernel that adds it in place.
 """
 
 from __future__ import annotations
@@ -50,6 +49,11 @@ class Tick:
 class Task:
     """A weighted term of Eq. (19).
 
+    A task of your own defines :meth:`compute_qp_objective`. A built-in task defines
+    ``_add_terms(tick, H, c)``, its compiled kernel, instead: both methods below then go
+    through it, and a subclass that redefines :meth:`compute_qp_objective` is evaluated from
+    its own definition.
+
     Attributes:
         name: Short name (``primary``, ``obstacle``...), the key the FPS scheduler uses.
         weight: The scalar weight the FPS scheduler retunes; ``base_weight`` keeps the
@@ -57,6 +61,15 @@ class Task:
     """
 
     name = "task"
+    _add_terms = None        # a built-in task's kernel: (tick, H, c) -> None, adding in place
+    _uses_kernel = False
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "_add_terms" in cls.__dict__:
+            cls._uses_kernel = True
+        elif "compute_qp_objective" in cls.__dict__:
+            cls._uses_kernel = False
 
     def __init__(self, weight: float) -> None:
         self.base_weight = float(weight)
@@ -64,25 +77,32 @@ class Task:
 
     def compute_qp_objective(self, tick: Tick) -> Objective:
         """This task's ``H`` (n x n) and ``c`` (n,) at the tick's configuration."""
-        raise NotImplementedError(f"{type(self).__name__} must define compute_qp_objective")
-
-    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
-        """Add this task's ``H`` and ``c`` into the given arrays, in place.
-
-        The generic path adds :meth:`compute_qp_objective`; the built-in tasks override it
-        with their compiled kernel, and their :meth:`compute_qp_objective` calls it on zeros.
-        """
-        H_task, c_task = self.compute_qp_objective(tick)
-        H += H_task
-        c += c_task
-
-    def _objective_from_kernel(self, tick: Tick) -> Objective:
-        """:meth:`compute_qp_objective` of a task whose kernel is :meth:`add_qp_objective`."""
+        if self._add_terms is None:
+            raise NotImplementedError(f"{type(self).__name__} must define compute_qp_objective")
         n = tick.n
         H = np.zeros((n, n))
         c = np.zeros(n)
-        self.add_qp_objective(tick, H, c)
+        self._add_terms(tick, H, c)
         return Objective(H, c)
+
+    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+        """Add this task's ``H`` and ``c`` into the given arrays, in place: through the kernel
+        of a built-in task, else from :meth:`compute_qp_objective`."""
+        if self._uses_kernel:
+            self._add_terms(tick, H, c)
+            return
+        objective = self.compute_qp_objective(tick)
+        n = c.size
+        try:
+            H_task, c_task = (np.asarray(a, dtype=float) for a in objective)
+        except (TypeError, ValueError) as err:
+            raise TypeError(f"{type(self).__name__}.compute_qp_objective must return Objective(H, c) of "
+                            f"arrays, got {type(objective).__name__}") from err
+        if H_task.shape != (n, n) or c_task.shape != (n,):
+            raise ValueError(f"{type(self).__name__}.compute_qp_objective returned H of shape {H_task.shape} and "
+                             f"c of shape {c_task.shape}; this robot needs ({n}, {n}) and ({n},)")
+        H += H_task
+        c += c_task
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(weight={self.weight:g})"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..compiled import jit
-from .base import Objective, Task, Tick
+from .base import Task, Tick
 
 __all__ = ["DampingTask"]
 
@@ -26,8 +26,5 @@ class DampingTask(Task):
 
     name = "damping"
 
-    def compute_qp_objective(self, tick: Tick) -> Objective:
-        return self._objective_from_kernel(tick)
-
-    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+    def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         damping_terms(self.weight, H)

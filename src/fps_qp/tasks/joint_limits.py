@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..compiled import jit
-from .base import Objective, Task, Tick
+from .base import Task, Tick
 
 __all__ = ["JointLimitTask", "joint_limit_weights"]
 
@@ -61,8 +61,5 @@ class JointLimitTask(Task):
         self.upper = np.ascontiguousarray(upper, dtype=float)
         self.margin = float(margin)
 
-    def compute_qp_objective(self, tick: Tick) -> Objective:
-        return self._objective_from_kernel(tick)
-
-    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+    def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         joint_limit_terms(tick.state.q, self.lower, self.upper, self.margin, self.weight, H)

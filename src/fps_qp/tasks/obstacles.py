@@ -8,7 +8,7 @@ import numpy as np
 
 from ..compiled import jit
 from ..geometry import rows_kernel
-from .base import Objective, Task, Tick
+from .base import Task, Tick
 
 __all__ = ["ObstacleTask", "obstacle_activation"]
 
@@ -80,10 +80,7 @@ class ObstacleTask(Task):
         super().__init__(weight)
         self.influence = float(influence)
 
-    def compute_qp_objective(self, tick: Tick) -> Objective:
-        return self._objective_from_kernel(tick)
-
-    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+    def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         pairs = tick.pairs
         if not len(pairs):
             return

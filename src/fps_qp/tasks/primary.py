@@ -7,9 +7,9 @@ import numpy as np
 from ..compiled import jit
 from ..robot import KinematicState
 from ..task_space import TaskSpace
-from .base import Objective, Task, Tick
+from .base import Task, Tick
 
-__all__ = ["EndEffectorTask"]
+__all__ = ["EndEffectorTask", "end_effector_task"]
 
 
 @jit
@@ -89,10 +89,19 @@ class EndEffectorTask(Task):
         """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
         return self.space.commanded(self.error(state), self.gain, self.max_tip_speed)
 
-    def compute_qp_objective(self, tick: Tick) -> Objective:
-        return self._objective_from_kernel(tick)
-
-    def add_qp_objective(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
+    def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         state = tick.state
         primary_terms(np.ascontiguousarray(self.jacobian(state)), self.axes, self.commanded_velocity(state),
                       self.weight, H, c)
+
+
+def end_effector_task(tasks) -> EndEffectorTask:
+    """The (first) end-effector task of a task list: the one that tracks the target.
+
+    Raises:
+        ValueError: There is none.
+    """
+    for task in tasks:
+        if isinstance(task, EndEffectorTask):
+            return task
+    raise ValueError("the task list needs an EndEffectorTask (the task that tracks the target)")
