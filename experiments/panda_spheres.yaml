@@ -4,9 +4,9 @@
 # Links are capsules of 6 cm radius around the segments between joint origins; the
 # planner keeps the tip 8 cm from every sphere surface (the hand's radius plus 2 cm).
 # FPS here raises W when a waypoint is slow (fps.when_slow: increase); the paper's literal
-# rule lowers it, which on this arm takes 19x as many iterations as WLN (16,224 vs 1,492;
-# experiments/results/panda). Compare with WLN: --set controller.method=wln; with the
-# literal rule: --set fps.when_slow=decrease; every method and solver: experiments/panda.yaml.
+# rule lowers it (on the path planned since the n-D planner, 688 iterations against 749,
+# WLN 781: experiments/results/panda). Compare with WLN: --set controller.method=wln; with
+# the literal rule: --set fps.when_slow=decrease; every method and solver: experiments/panda.yaml.
 robot:
   example_robot_data: panda          # end effector: panda_hand_tcp; fingers locked
   initial_q_deg: [0, -45, 0, -135, 0, 90, 45]
