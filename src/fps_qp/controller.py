@@ -231,14 +231,14 @@ class Controller:
         q = self._checked_q(q)
         if not isinstance(dt, (int, float, np.floating, np.integer)) or not 0.0 < float(dt) < math.inf:
             raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
-        here = self.evaluate(q) if np.all(np.isfinite(q)) else None
+        here = self.evaluate(q) if _finite(q) else None
         if here is None:
             fault = ("non_finite", f"the measured configuration is not finite at iteration {self.ticks + 1}")
             return Step(np.zeros(self.robot.n), q.copy(), np.full(self.space.dim, np.nan), math.nan,
                         self.evaluate(self.q0), fault=fault, pose=self.space.kind == "pose")
-        reached = self.target_reached(q)
         error = self.target_task.error(here.state)
         distance = self.space.distance(error, self.tolerance)
+        reached = self._arrived(distance)
         pose = self.space.kind == "pose"
         tick = Tick(here.state, here.pairs, float(dt))
         if not self._reached:
@@ -246,7 +246,7 @@ class Controller:
         qdot, fault = self._solve(tick)
         if fault is None:
             q_next = self.robot.integrate(here.state.q, qdot, tick.dt)
-            if not np.all(np.isfinite(q_next)):
+            if not _finite(q_next):
                 fault = ("non_finite", f"the configuration is not finite at iteration {self.ticks + 1}")
         if fault is not None:
             return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached, fault, pose=pose)
@@ -263,7 +263,11 @@ class Controller:
         The first time, the method is told (FPS changes its weights "for fast" then); a
         waypoint follower calls this before :meth:`step` and moves on without solving.
         """
-        if self._reached or self.distance(q) > self.tolerance:
+        return self._arrived(self.distance(q))
+
+    def _arrived(self, distance: float) -> bool:
+        """:meth:`target_reached` for a known ``distance`` [m] at the current configuration."""
+        if self._reached or distance > self.tolerance:
             return False
         self._reached = True
         self.method.on_reached(self.ticks, self.targets_reached)
@@ -336,7 +340,7 @@ class Controller:
             err = NoSolutionFound(self.method.solver_name,
                                   f"the joint velocity has shape {qdot.shape}, expected ({tick.n},)")
             return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
-        if not np.isfinite(qdot).all():
+        if not _finite(qdot):
             return np.zeros(tick.n), ("non_finite", f"the joint velocity is not finite at iteration {self.ticks + 1}")
         return qdot, None
 
@@ -347,6 +351,11 @@ class Controller:
             return None
         limits, qdot = list(self.limits), qdot.copy()
         return lambda: active_constraints(limits, tick, constraints, qdot)
+
+
+def _finite(vector: np.ndarray) -> bool:
+    """Every value finite (a NaN or an infinity makes the sum non-finite; one C loop)."""
+    return math.isfinite(float(vector.sum()))
 
 
 def _finite_vector(value: Sequence[float], size: int, name: str) -> np.ndarray:

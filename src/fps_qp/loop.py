@@ -121,7 +121,8 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
                            None if changes is None else list(changes), per_waypoint)
 
     while True:
-        if controller.target_reached(q):
+        distance = controller.distance(q)
+        if distance <= controller.tolerance and controller.target_reached(q):
             per_waypoint.append(on_wp)
             on_wp = 0
             best_error, best_at = np.inf, 0
@@ -130,7 +131,6 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
                 return finish()
             _set_waypoint(controller, path, wp, settings.path_speed)
             continue
-        distance = controller.distance(q)
         if distance < best_error - 1e-6:
             best_error, best_at = distance, on_wp
         elif settings.stall_iterations and on_wp - best_at > settings.stall_iterations:
