@@ -3,7 +3,7 @@
     python examples/control_loop.py [--seconds 4] [--rate 50]
 
 The 5-link arm of case study 2 follows a target circling among its obstacles, with the
-case study's QP (hard joint bounds, obstacle task) and FPS. On a real arm, read q from the
+case study's QP (hard joint bounds, obstacle task). On a real arm, read q from the
 encoders instead of integrating it, and send step.q_next (or step.qdot) to the drives.
 """
 
@@ -19,7 +19,8 @@ parser.add_argument("--seconds", type=float, default=4.0, help="how long to run 
 parser.add_argument("--rate", type=float, default=50.0, help="control rate [Hz]")
 args = parser.parse_args()
 
-config = fps_qp.load_config("experiments/case_study_2.yaml")
+# WLN: FPS adapts its weights per target, and this target moves every tick.
+config = fps_qp.load_config("experiments/case_study_2.yaml", ["controller.method=wln"])
 ctrl = fps_qp.Controller.from_config(config)
 dt = 1.0 / args.rate
 q = ctrl.q0
