@@ -16,7 +16,9 @@ harness and the rig are clients of this one class::
 A tick evaluates the kinematics at ``q`` (reused when ``q`` is the last tick's
 ``q_next``), checks the target, asks the method for ``qdot`` (every task, limit and FPS
 scheduler takes part), integrates, and checks the new configuration for collision. Faults
-are returned in :attr:`Step.fault`, never raised.
+are returned in :attr:`Step.fault`, never raised. A task error the Jacobian cannot see (the
+stretched arm, a target back along it: a saddle of the error) gets an escape step along
+the error's direction of most negative curvature, for every method (:mod:`fps_qp.singular`).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from .limits.base import Limit, active_constraints
 from .methods.base import Method
 from .robot import KinematicState, Robot
 from .scene import Scene
+from .singular import SingularEscape
 from .tasks.base import Task, Tick
 from .tasks.primary import EndEffectorTask, end_effector_task
 
@@ -157,6 +160,7 @@ class Controller:
         self.targets_reached = 0
         self._reached = False
         self._last: tuple[bytes, Evaluation] | None = None
+        self.singular = SingularEscape()   # leaves a saddle of the task error (fps_qp.singular)
         self._set_default_target()
 
     @classmethod
@@ -244,6 +248,8 @@ class Controller:
         if not self._reached:
             self.method.before_solve(self.ticks, self.targets_reached)   # a reached target costs FPS nothing
         qdot, fault = self._solve(tick)
+        if fault is None and distance > self.tolerance:
+            qdot = self.singular.resolve(self, tick, qdot, error)
         if fault is None:
             q_next = self.robot.integrate(here.state.q, qdot, tick.dt)
             if not _finite(q_next):
@@ -283,6 +289,7 @@ class Controller:
         for task in self.tasks:
             task.weight = task.base_weight
         self.method.reset()
+        self.singular.reset()
         self._set_default_target()
 
     # -- helpers the loop and the runner use -------------------------------------------

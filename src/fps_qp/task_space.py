@@ -8,13 +8,20 @@ One :class:`TaskSpace` gives the loop everything that depends on that choice: th
 stored per iteration, the error to a waypoint, the task Jacobian, the distance that says a
 waypoint is reached, and the column names of the result files.
 
-The pose error is ``(p_d - p, log3(R_d R^T))``: the translation and the rotation vector
-that turns the current orientation into the goal's, both in the world frame. Its Jacobian
-is the frame's Jacobian in Pinocchio's LOCAL_WORLD_ALIGNED convention (linear velocity of
-the frame origin and angular velocity, both in world axes). Unlike the screw error
-``log6(T^-1 T_d)``, this splits translation from rotation, so the per-axis weights (in
-1/m^2 for x, y, z and 1/rad^2 for the rotation) mean what they say and the tip moves on the
-planned path while it turns. A pose path row is ``(x, y, z, qx, qy, qz, qw)``.
+The pose error is ``(p_d - p, log3(E))`` with ``E = R_d R^T``: the translation and the
+rotation vector that turns the current orientation into the goal's, both in the world
+frame. Unlike the screw error ``log6(T^-1 T_d)``, this splits translation from rotation, so
+the per-axis weights (in 1/m^2 for x, y, z and 1/rad^2 for the rotation) mean what they say
+and the tip moves on the planned path while it turns. A pose path row is
+``(x, y, z, qx, qy, qz, qw)``.
+
+The task Jacobian is minus the exact derivative of that error, ``de/dt = -J qdot``. Its
+position rows are the frame origin's linear Jacobian. The frame turns at ``omega = J_omega
+qdot`` (world axes), so ``R' = [omega]x R`` and ``E' = -E [omega]x``: ``E`` moves by the
+right increment ``exp(-omega dt)``, and the rotation rows are ``Jlog3(E) J_omega`` with
+``Jlog3`` the right Jacobian of ``log3`` (``pinocchio.Jlog3``: ``d log3(E exp(w)) / dw`` at
+0). ``Jlog3 = I`` only at ``E = I``; at 1 rad ``J_omega`` alone is off by about half the
+angular velocity perpendicular to the error axis.
 """
 
 from __future__ import annotations
@@ -115,15 +122,41 @@ class TaskSpace:
             return state.tip.copy()
         return np.concatenate([state.tip, quaternion_of(state.tip_rotation)])
 
-    def jacobian(self, state: KinematicState) -> np.ndarray:
-        """The task Jacobian, shape (dim, n)."""
+    def jacobian(self, state: KinematicState, error: np.ndarray | None = None) -> np.ndarray:
+        """The task Jacobian ``-de/dq`` at ``error`` (the output of :meth:`error`), shape (dim, n).
+
+        For a pose the rotation rows are ``Jlog3(exp3(error[3:])) J_omega``; without an
+        error they are the frame's ``J_omega`` (the derivative at a zero rotation error).
+        The planar and position rows do not depend on the error.
+        """
         if self.kind == "planar":
             return state.tip_jacobian[:2]
         if self.kind == "position":
             return state.tip_jacobian
         # Every joint of the chain moves the end-effector: its angular velocity is the sum
         # of the joints' world angular columns.
-        return np.vstack([state.tip_jacobian, state.jacobian_world[3:]])
+        angular = state.jacobian_world[3:]
+        if error is not None:
+            angular = pin.Jlog3(pin.exp3(error[3:])) @ angular
+        return np.vstack([state.tip_jacobian, angular])
+
+    def default_axes(self, tolerance: float) -> np.ndarray:
+        """The per-row factors of ``W`` when none are given, shape (dim,).
+
+        1 for the position rows; for a pose's rotation rows ``(tolerance /
+        orientation_tolerance)^2`` [m^2/rad^2], so that an error at the position tolerance
+        costs as much as one at the orientation tolerance: the equivalence :meth:`distance`
+        reaches a waypoint by (5 mm ~ 2 deg by default, 1 mm ~ 0.4 deg). A factor of 1 would
+        make 1 mm cost as much as 1 mrad (0.057 deg): the hand's turn would outweigh the
+        tip's path fifty-fold.
+
+        Args:
+            tolerance: The position tolerance [m].
+        """
+        axes = np.ones(self.dim)
+        if self.kind == "pose":
+            axes[3:] = (tolerance / self.orientation_tolerance) ** 2
+        return axes
 
     def error(self, state: KinematicState, target: np.ndarray) -> np.ndarray:
         """``x_d - x`` in the task rows; for a pose, ``(p_d - p, log3(R_d R^T))``."""

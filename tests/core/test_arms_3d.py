@@ -27,7 +27,7 @@ from fps_qp.robot import Robot
 from fps_qp.build import build_robot
 from fps_qp.scene import Obstacle, Scene
 from fps_qp.task_space import TaskSpace, quaternion_of, rotation_of
-from fps_qp.tasks import Tick
+from fps_qp.tasks import EndEffectorTask, Tick
 
 from ..reference_objective import objective_reference
 
@@ -254,6 +254,85 @@ def test_pose_error_is_the_translation_and_the_rotation_vector(name: str) -> Non
         rate = (task.error(robot.state(q + EPS * qdot), target)
                 - task.error(robot.state(q - EPS * qdot), target)) / (2 * EPS)
         np.testing.assert_allclose(rate, -task.jacobian(state) @ qdot, rtol=0, atol=1e-7)
+
+
+def _turned_target(state, rng: np.random.Generator, angle: float) -> np.ndarray:
+    """A pose target 1 cm from the tip, its orientation turned by ``angle`` [rad] about a random axis."""
+    axis = rng.normal(size=3)
+    R_d = pin.exp3(angle * axis / np.linalg.norm(axis)) @ state.tip_rotation
+    return np.concatenate([state.tip + rng.normal(0, 0.01, 3), quaternion_of(R_d)])
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova"])
+def test_pose_task_jacobian_is_the_exact_derivative_of_the_log3_error(name: str) -> None:
+    # -de/dq by central differences of the error itself, at rotation errors up to 2.5 rad:
+    # the rotation rows are Jlog3(E) J_omega, not J_omega (exact only at E = I).
+    robot = arm(name)
+    task = EndEffectorTask(1.0, TaskSpace("pose"))
+    rng = np.random.default_rng(7)
+    for angle in (0.0, 0.3, 1.0, 2.0, 2.5):
+        q = random_q(robot, rng)
+        state = robot.state(q)
+        task.set_target(_turned_target(state, rng, angle))
+        J = task.jacobian(state)
+        assert abs(np.linalg.norm(task.error(state)[3:]) - angle) < 1e-9
+        fd = np.empty_like(J)
+        for k in range(robot.n):
+            dq = np.zeros(robot.n)
+            dq[k] = EPS
+            fd[:, k] = -(task.error(robot.state(q + dq)) - task.error(robot.state(q - dq))) / (2 * EPS)
+        np.testing.assert_allclose(J, fd, rtol=0, atol=1e-7, err_msg=f"{angle} rad")
+        frame = task.space.jacobian(state)          # J_omega alone: the frame's angular rows
+        mismatch = np.linalg.norm(frame[3:] - fd[3:], 2) / np.linalg.norm(fd[3:], 2)
+        assert mismatch > 0.1 * angle or angle == 0.0, (angle, mismatch)   # the test can tell them apart
+
+
+def test_pose_rotation_rows_default_to_the_tolerances_ratio() -> None:
+    # 5 mm of position error cost what 2 deg of rotation error does, by default; task_axes overrides.
+    space = TaskSpace("pose", orientation_tolerance=np.radians(2.0))
+    task = EndEffectorTask(1e5, space, tolerance=0.005)
+    ratio = (0.005 / np.radians(2.0)) ** 2
+    np.testing.assert_allclose(task.axes, [1, 1, 1, ratio, ratio, ratio], rtol=1e-15)
+    error = np.array([0.005, 0, 0, 0, 0, 0]), np.array([0, 0, 0, 0, np.radians(2.0), 0])
+    costs = [e @ (task.axes * e) for e in error]
+    assert costs[0] == pytest.approx(costs[1], rel=1e-12)
+    for kind in ("planar", "position"):
+        np.testing.assert_array_equal(EndEffectorTask(1e5, TaskSpace(kind)).axes, 1.0)
+    config = fps_qp.load_config(PANDA_SPHERES, ["controller.task=pose", "controller.tolerance=0.004",
+                                                "controller.orientation_tolerance_deg=4"])
+    built = fps_qp.Controller.from_config(config).target_task.axes
+    np.testing.assert_allclose(built[3:], (0.004 / np.radians(4.0)) ** 2, rtol=1e-15)
+    given = config.replace({"weights.task_axes": [1, 1, 1, 2, 2, 2]})
+    np.testing.assert_array_equal(fps_qp.Controller.from_config(given).target_task.axes, [1, 1, 1, 2, 2, 2])
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova"])
+def test_the_ggpm_null_space_term_is_an_exact_projector_for_position_and_pose(name: str) -> None:
+    # J N v = 0 to rounding with N from the SVD, for the position task and the pose task
+    # (its Jlog3 rows, at a 1 rad rotation error), and a GGPM step with no primary error
+    # moves neither the tip nor the hand's rotation error.
+    from fps_qp.methods.gradient_projection import GradientProjection, null_space_projection
+    from fps_qp.methods.potential import SecondaryPotential
+
+    robot = arm(name)
+    rng = np.random.default_rng(19)
+    potential = SecondaryPotential(robot.lower, robot.upper, 1.0, 0.0, 1.0)
+    for kind in ("position", "pose"):
+        task = EndEffectorTask(1e5, TaskSpace(kind))
+        for _ in range(4):
+            state = robot.state(random_q(robot, rng))
+            target = task.space.measure(state)
+            task.set_target(_turned_target(state, rng, 1.0) if kind == "pose" else target)
+            J = task.jacobian(state)
+            for v in rng.normal(size=(4, robot.n)):
+                Nv = null_space_projection(J, v)
+                assert np.linalg.norm(J @ Nv) <= 1e-14 * np.linalg.norm(J, 2) * np.linalg.norm(v)
+                np.testing.assert_allclose(null_space_projection(J, Nv), Nv, atol=1e-14 * np.linalg.norm(v))
+            task.set_target(target)                                   # no primary error
+            tick = Tick(state, link_obstacle_pairs(state, Scene(np.zeros(3))), 0.01)
+            qdot = GradientProjection(potential, alpha=1.0, damping=np.sqrt(50 / 1e5)).step(tick, [task], [])
+            # (the "zero" error is a quaternion round trip, ~1e-16, which the primary term maps too)
+            assert np.linalg.norm(task.jacobian(state) @ qdot) <= 1e-13 + 1e-11 * np.linalg.norm(qdot)
 
 
 # -- 4. capsule distances -----------------------------------------------------------------

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fps_qp.limits import JointPositionLimit, JointVelocityLimit, ObstacleDamper
-from fps_qp.methods.gradient_projection import ClosedLoopInverseKinematics, GradientProjection, damped_pseudo_inverse
+from fps_qp.methods.gradient_projection import (ClosedLoopInverseKinematics, GradientProjection, damped_pseudo_inverse,
+                                                null_space_projection)
 from fps_qp.methods.potential import SecondaryPotential, tip_jacobian_derivatives
 from fps_qp.methods.solvers import available_solvers, load_profile
 from fps_qp.methods.wln import WeightedLeastNorm
@@ -120,14 +121,41 @@ def test_gradient_projection_descends_z_without_moving_the_tip(name: str, arm5, 
     q = np.radians([40, 80, -60, 85, 30])
     step = make_step(arm5, q, scene, target=arm5.state(q).tip[:2])   # zero primary error
     kind = {"ggpm": GradientProjection, "clik": ClosedLoopInverseKinematics}[name]
-    method = kind(pot, alpha=1.0, damping=1e-9)
+    method = kind(pot, alpha=1.0, damping=np.sqrt(50 / 1e5))    # the default: the WLN damping
     qdot = method.step(step.tick, [step.primary], [])
     z0 = pot.value(step.tick, step.task_jacobian, (0, 1))
     after = make_step(arm5, q + 1e-3 * qdot, scene)
     z1 = pot.value(after.tick, after.task_jacobian, (0, 1))
     assert z1 < z0
-    # Pure self-motion: the tip velocity is (almost) zero.
-    assert np.linalg.norm(step.task_jacobian @ qdot) < 1e-6 * np.linalg.norm(qdot)
+    # Pure self-motion, whatever the damping of the primary term: the tip velocity is rounding.
+    assert np.linalg.norm(step.task_jacobian @ qdot) < 1e-13 * np.linalg.norm(qdot)
+
+
+def _projector_columns(J: np.ndarray) -> np.ndarray:
+    """``N`` column by column, through :func:`null_space_projection` of the unit vectors."""
+    return np.column_stack([null_space_projection(J, e) for e in np.eye(J.shape[1])])
+
+
+@pytest.mark.parametrize("links", [5, 20])
+def test_the_null_space_term_is_an_exact_projector_on_planar_arms(links: int) -> None:
+    from fps_qp.robot import Robot
+    robot = Robot.planar_chain(links, 0.335 / links)
+    rng = np.random.default_rng(links)
+    stretched = [np.zeros(links), np.r_[0.3, np.zeros(links - 1)]]          # singular: rank 1
+    for q in stretched + random_configurations(robot, 20, seed=links, spread=1.0):
+        J = robot.state(q).tip_jacobian[:2]
+        N = _projector_columns(J)
+        scale = np.linalg.norm(J, 2)
+        for v in rng.normal(size=(5, links)):
+            assert np.linalg.norm(J @ null_space_projection(J, v)) <= 1e-14 * scale * np.linalg.norm(v)
+        np.testing.assert_allclose(N @ N, N, atol=1e-14)                    # a projector,
+        np.testing.assert_allclose(N, N.T, atol=1e-14)                      # orthogonal,
+        rank = 1 if any(q is s for s in stretched) else 2
+        assert round(np.trace(N)) == links - rank                           # onto the null space
+        # The damped I - J^+ J of the old code is not one: J (I - J^+ J) = rho^2 (J J^T + rho^2 I)^-1 J.
+        if rank == 2:
+            damped = np.eye(links) - damped_pseudo_inverse(J, np.sqrt(50 / 1e5)) @ J
+            assert np.linalg.norm(J @ damped, 2) > 1e-4 * scale
 
 
 def test_damped_pseudo_inverse_is_eq9() -> None:

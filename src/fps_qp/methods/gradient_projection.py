@@ -1,4 +1,18 @@
-"""GGPM (Eq. 23) and CLIK (Eq. 28): damped pseudo-inverse plus null-space descent of z."""
+"""GGPM (Eq. 23) and CLIK (Eq. 28): damped pseudo-inverse plus null-space descent of z.
+
+The primary term uses the damped pseudo-inverse (Eq. 9), which stays bounded at the
+singular stretched start. The secondary term must not use it: ``I - J^+ J`` built from a
+damped ``J^+`` is not a projector (``J (I - J^+ J) = rho^2 (J J^T + rho^2 I)^{-1} J != 0``),
+so its "null-space" motion moves the tip: on the paper's 5-link scene at K = 1, d0 = 20 mm,
+by a median quarter of the primary tip velocity, at times more than all of it. The
+null-space term takes the exact orthogonal projector onto the null space of ``J`` from its
+SVD instead: the damping bounds the primary step, the projection stays exact (as in
+Chiaverini's singularity-robust task priority, 1997). ``N = I - V_r V_r^T``, ``V_r`` the
+right singular vectors of the singular values above numpy's rank threshold
+``sigma_max max(m, n) eps``. ``N`` is a projector at every configuration (``J N = 0`` to
+rounding, ``N^2 = N``), singular ones included, where a direction ``J`` cannot move joins
+the null space.
+"""
 
 from __future__ import annotations
 
@@ -16,7 +30,7 @@ from .potential import SecondaryPotential
 from .registry import register_method
 from .solvers import CLOSED_FORM
 
-__all__ = ["GradientProjection", "ClosedLoopInverseKinematics", "damped_pseudo_inverse"]
+__all__ = ["GradientProjection", "ClosedLoopInverseKinematics", "damped_pseudo_inverse", "null_space_projection"]
 
 
 def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
@@ -25,12 +39,28 @@ def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
     return np.linalg.solve(J @ J.T + damping**2 * np.eye(m), J).T
 
 
+def null_space_projection(J: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``N v`` with ``N = I - V_r V_r^T`` the orthogonal projector onto the null space of ``J``.
+
+    ``V_r``: the right singular vectors of ``J`` whose singular values exceed
+    ``sigma_max max(m, n) eps`` (numpy's ``matrix_rank`` threshold); the others span
+    directions ``J`` maps to rounding, which belong to the null space.
+    """
+    _, sigma, vt = np.linalg.svd(J, full_matrices=False)
+    if sigma.size == 0:
+        return v.copy()
+    rows = vt[sigma > sigma[0] * max(J.shape) * np.finfo(float).eps]
+    return v - rows.T @ (rows @ v)
+
+
 @register_method
 class GradientProjection(Method):
-    """GGPM, Eq. (23): ``qdot = J^+ v - alpha (I - J^+ J) grad z`` with ``v = xdot``, the
-    common commanded velocity.
+    """GGPM, Eq. (23): ``qdot = J^+ v - alpha N grad z`` with ``v = xdot``, the common
+    commanded velocity, ``J^+`` the damped pseudo-inverse and ``N`` the exact projector onto
+    the null space of ``J`` (:func:`null_space_projection`; the module's text says why not
+    ``I - J^+ J`` with the damped ``J^+``).
 
-    (The paper writes ``(J^+ J - I)`` with ``+alpha``: the same projector with the opposite
+    (The paper writes ``(J^+ J - I)`` with ``+alpha``: the projector with the opposite
     sign; both descend ``z``.) The method reads only the end-effector task; the secondary
     objectives are the potential ``z``.
 
@@ -74,8 +104,7 @@ class GradientProjection(Method):
         J_pinv = damped_pseudo_inverse(J, self.damping)
         primary = J_pinv @ self.primary_velocity(task, tick)
         grad = self.potential.gradient(tick, J, task.space.rows)
-        null_motion = grad - J_pinv @ (J @ grad)     # (I - J^+ J) grad z
-        return primary - self.alpha * null_motion
+        return primary - self.alpha * null_space_projection(J, grad)
 
 
 @register_method

@@ -11,7 +11,9 @@ With the default gains the singularity term is small: the manipulability of the 
 335 mm arm is of order 1e-2 m^2, against joint-limit terms of order 0.1-1 and obstacle
 terms near contact of order 0.1. Singularities are handled mainly by the damped
 pseudo-inverse (Eq. 9). Raise ``gradient.singularity_gain`` (about ``1 / reach^2``) to
-make the term count.
+make the term count. Its gradient vanishes exactly at a singularity (``det(J J^T)`` is
+quadratic in the distance from it), so it cannot lead the stretched arm off a target that
+lies along it; the controller resolves that saddle for every method (:mod:`fps_qp.singular`).
 """
 
 from __future__ import annotations

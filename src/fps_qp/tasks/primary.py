@@ -39,20 +39,24 @@ class EndEffectorTask(Task):
     Args:
         weight: ``w`` [1/m^2]. The paper's 0.1 per mm^2 is 1e5 per m^2.
         space: What the end-effector controls (planar by default, the paper's task).
-        axes: ``a``, one factor per task row (x, y[, z][, rx, ry, rz]); None is ``I``, the
-            paper's ``W = w I``. The rotation rows' factors turn ``w`` into 1/rad^2.
+        axes: ``a``, one factor per task row (x, y[, z][, rx, ry, rz]); the rotation rows'
+            factors [m^2/rad^2] turn ``w`` into 1/rad^2. None is the space's
+            :meth:`~fps_qp.task_space.TaskSpace.default_axes`: ``I`` (the paper's ``W = w I``)
+            for a planar or position task; for a pose, rotation factors that make an error
+            at ``tolerance`` and one at the orientation tolerance cost the same.
         gain: ``K`` [1/s].
         max_tip_speed: Clip of the commanded linear velocity [m/s].
+        tolerance: The position tolerance the default rotation factors are matched to [m].
     """
 
     name = "primary"
 
     def __init__(self, weight: float, space: TaskSpace | None = None, axes: np.ndarray | None = None,
-                 gain: float = 10.0, max_tip_speed: float = 0.5) -> None:
+                 gain: float = 10.0, max_tip_speed: float = 0.5, tolerance: float = 0.005) -> None:
         super().__init__(weight)
         self.space = space or TaskSpace()
         dim = self.space.dim
-        self.axes = np.ones(dim) if axes is None else np.ascontiguousarray(axes, dtype=float)
+        self.axes = self.space.default_axes(tolerance) if axes is None else np.ascontiguousarray(axes, dtype=float)
         if self.axes.shape != (dim,):
             raise ValueError(f"weights.task_axes has {self.axes.size} values; the {self.space.kind} task has "
                              f"{dim} rows")
@@ -82,8 +86,8 @@ class EndEffectorTask(Task):
         return error
 
     def jacobian(self, state: KinematicState) -> np.ndarray:
-        """The task Jacobian, shape (dim, n)."""
-        return self.space.jacobian(state)
+        """The task Jacobian ``-de/dq`` at the task's error, shape (dim, n)."""
+        return self.space.jacobian(state, self.error(state))
 
     def commanded_velocity(self, state: KinematicState) -> np.ndarray:
         """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
