@@ -90,9 +90,11 @@ class Stepper:
             self.controller.set_target(target)
 
     def step(self, q):
-        # The timed configurations are a random walk, not a trajectory: a tick there may
-        # report a collision (the check ran, which is what is timed).
-        return self.controller.step(q, self.dt).qdot
+        """One tick from ``q``; returns the configuration to tick from next: ``q_next``, as a
+        control loop would (its kinematics are then reused), or None after a fault or a reach
+        (the caller restarts from its own list)."""
+        step = self.controller.step(q, self.dt)
+        return step.q_next if step.moved and step.fault is None and not step.reached else None
 
     def phases(self, q):
         """Per-phase times [s] of one tick: kinematics, geometry, checks, assembly, solve."""
@@ -120,17 +122,19 @@ class Stepper:
 
 
 def time_steps(stepper: Stepper, qs: np.ndarray, steps: int, warmup: int = 50) -> np.ndarray:
-    """Per-step wall times [s] of ``steps`` steps (after ``warmup`` untimed ones)."""
+    """Per-step wall times [s] of ``steps`` ticks (after ``warmup`` untimed ones), each from
+    the last tick's ``q_next`` (restarting from the next of ``qs`` after a fault or a reach)."""
     for k in range(min(warmup, steps)):
         stepper.step(qs[k % len(qs)])
     out = np.empty(steps)
     pc = time.perf_counter
     m = len(qs)
+    q = qs[0]
     for k in range(steps):
-        q = qs[k % m]
         t = pc()
-        stepper.step(q)
+        q_next = stepper.step(q)
         out[k] = pc() - t
+        q = q_next if q_next is not None else qs[(k + 1) % m]
     return out
 
 
@@ -250,14 +254,14 @@ def section_pink(links_list, steps, log) -> list[dict]:
         config, qs = make_case(links, 0, "wln", "daqp", True)
         warm = "daqp" in warm_backends()
         ours = Stepper(config, warm=warm)
-        model = ours.robot.model
+        model = ours.controller.robot.model
         data = model.createData()
         tip = FrameTask("tip", position_cost=1.0, orientation_cost=0.0)
         tip.set_target(pin.SE3(np.eye(3), np.array([0.002, 0.14, 0.0])))
         posture = PostureTask(cost=1e-3)
         posture.set_target(qs[0])
         limits = [ConfigurationLimit(model)]
-        dt = ours.settings.dt
+        dt = ours.dt
 
         def pink_step(q):
             configuration = pink.Configuration(model, data, q, copy_data=False)
@@ -270,14 +274,15 @@ def section_pink(links_list, steps, log) -> list[dict]:
         t_ours = np.empty(steps)
         t_pink = np.empty(steps)
         pc = time.perf_counter
-        for k in range(steps):
-            q = qs[k % len(qs)]
+        q = qs[0]
+        for k in range(steps):       # both tick from the same q: fps-qp's own q_next, as in a loop
             t = pc()
-            ours.step(q)
+            q_next = ours.step(q)
             t_ours[k] = pc() - t
             t = pc()
             pink_step(q)
             t_pink[k] = pc() - t
+            q = q_next if q_next is not None else qs[(k + 1) % len(qs)]
         row = {"links": links, "obstacles": 0, "ours": stats(t_ours), "pink": stats(t_pink),
                "ratio_median": float(np.median(t_ours) / np.median(t_pink)),
                "ours_solver": "daqp+warm" if warm else "daqp",

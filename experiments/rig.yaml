@@ -29,7 +29,7 @@ offsets_deg: [0, 0, 0, 0, 0]
 # them (or that maps outside the servo's 0..1023 ticks) is refused before anything moves.
 joint_limits_deg: 100
 
-# Joint speed limit [rad/s], > 0 and at most 11.9 (the moving-speed register's top),
+# Joint speed limit [rad/s], at least 0.0116 (one register tick) and at most 11.9 (the register's top),
 # default 5.9: a margin under the AX-12's no-load 0.169 s/60 deg (6.2 rad/s at 12 V).
 # The trajectory is stretched in time so that no joint exceeds it between frames, and
 # every servo's moving speed is set to it. Start low (e.g. 1.0) on a new rig.

@@ -8,18 +8,17 @@ same thing everywhere.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import numpy as np
 
-from .config import MAX_LINKS, Config
+from .config import MAX_LENGTH_M, Config
 from .controller import Controller
 from .errors import ConfigError, UrdfError
 from .faults import capsule_pairs
 from .limits import JointPositionLimit, JointVelocityLimit, Limit, ObstacleDamper
 from .methods.registry import get_method
-from .robot import Robot, bundled_urdf
+from .robot import Robot
 from .scene import Obstacle, Scene
 from .task_space import TaskSpace
 from .tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask, Task
@@ -32,12 +31,15 @@ def build_robot(config: Config) -> Robot:
     """The arm the config names, with its link radii.
 
     Raises:
-        ConfigError: The URDF is missing, does not load, lacks the end-effector frame, or a
-            locked joint or a link radius does not fit it.
+        ConfigError: The URDF is missing, does not load or makes no sense as an arm (no
+            joint on the chain, a joint's limits reversed, zero length, a mimic joint on the
+            chain), lacks the end-effector frame, or a locked joint or a link radius does not
+            fit it; named on the key, and on the command line for a ``--set`` value.
     """
     rc = config.robot
-    file = config.source or None
     locked = dict(rc.locked_joints or {})
+    source = ("robot.example_robot_data" if rc.example_robot_data is not None else
+              "robot.urdf" if rc.urdf is not None else "robot.planar_chain")
     try:
         if rc.planar_chain is not None:
             pc = rc.planar_chain
@@ -47,27 +49,22 @@ def build_robot(config: Config) -> Robot:
         elif rc.example_robot_data is not None:
             robot = Robot.from_example_robot_data(rc.example_robot_data, rc.end_effector, locked_q=locked)
         else:
-            path = Path(rc.urdf)
-            if not path.is_absolute() and config.source:
-                path = Path(config.source).resolve().parent / path
-            if not path.is_file() and bundled_urdf(rc.urdf) is not None:
-                path = bundled_urdf(rc.urdf)
-            if path.is_file():
-                _precheck_urdf(path, file)
-            robot = Robot.from_urdf(path, rc.end_effector or "tip", locked_q=locked)
+            # config validation made the path absolute (resolve_urdf): no fallback here
+            robot = Robot.from_urdf(Path(rc.urdf), rc.end_effector or "tip", locked_q=locked)
     except UrdfError as err:
         text = str(err)
         if text.startswith("robot.locked_joints: "):
-            raise ConfigError("robot.locked_joints", text.split(": ", 1)[1], file) from err
-        source = ("robot.example_robot_data" if rc.example_robot_data is not None else
-                  "robot.urdf" if rc.urdf is not None else "robot.planar_chain")
+            raise ConfigError("robot.locked_joints", text.split(": ", 1)[1], config.origin("robot.locked_joints")) from err
         key = "robot.end_effector" if "no frame named" in text else source
-        raise ConfigError(key, text, file) from err
+        raise ConfigError(key, text, config.origin(key)) from err
+    if robot.reach > MAX_LENGTH_M:
+        raise ConfigError(source, f"the arm is {robot.reach:.3g} m long; fps-qp takes arms up to {MAX_LENGTH_M:g} m",
+                          config.origin(source))
     if rc.link_radii is not None:
         radii = np.asarray(rc.link_radii, dtype=float)
         if radii.size not in (1, robot.n):
             raise ConfigError("robot.link_radii", f"needs one value per link ({robot.n}) or one for all, "
-                              f"got {radii.size}", file)
+                              f"got {radii.size}", config.origin("robot.link_radii"))
         robot.link_radii = np.broadcast_to(radii, (robot.n,)).copy()
     return robot
 
@@ -87,7 +84,7 @@ def build_obstacle_pairs(config: Config, robot: Robot, scene: Scene):
     try:
         exact = ExactDistances.from_robot(robot, scene.obstacles)
     except UrdfError as err:
-        raise ConfigError("robot.collision", str(err), config.source or None) from err
+        raise ConfigError("robot.collision", str(err), config.origin("robot.collision")) from err
     return lambda state: exact.pairs(robot.pinocchio_q(state.q), robot.data, kinematics_done=True)
 
 
@@ -99,7 +96,6 @@ def build_task_space(config: Config, robot: Robot) -> TaskSpace:
         ConfigError: The goal's size does not fit the task.
     """
     c = config.controller
-    file = config.source or None
     goal = config.scene.goal
     kind = c.task
     if kind == "auto":
@@ -109,41 +105,26 @@ def build_task_space(config: Config, robot: Robot) -> TaskSpace:
         raise ConfigError("scene.goal", f"the {kind} task needs {want} values "
                           f"({'x, y' if want == 2 else 'x, y, z'}), got {len(goal)}"
                           + (f" (controller.task: auto picks {kind} for this arm)" if c.task == "auto" else ""),
-                          file)
+                          config.origin("scene.goal"))
     if kind == "planar":
         for i, o in enumerate(config.scene.obstacles):
             if o.shape != "cylinder":
                 raise ConfigError(f"scene.obstacles[{i}].shape", "a planar task takes vertical cylinders only "
-                                  "(a sphere needs controller.task: position or pose)", file)
+                                  "(a sphere needs controller.task: position or pose)",
+                                  config.origin(f"scene.obstacles[{i}].shape"))
     if config.scene.goal_orientation is not None and kind != "pose":
-        raise ConfigError("scene.goal_orientation", f"is for controller.task: pose (the task is {kind})", file)
+        raise ConfigError("scene.goal_orientation", f"is for controller.task: pose (the task is {kind})",
+                          config.origin("scene.goal_orientation"))
     axes = config.weights.task_axes
     if axes is not None and len(axes) != TaskSpace(kind).dim:
         raise ConfigError("weights.task_axes", f"the {kind} task has {TaskSpace(kind).dim} rows, got {len(axes)} values",
-                          file)
+                          config.origin("weights.task_axes"))
     return TaskSpace(kind, math.radians(c.orientation_tolerance_deg), c.max_tip_angular_speed)
-
-
-def _precheck_urdf(path: Path, file: str | None) -> None:
-    """Reject what is not a URDF document before the C++ parser sees it (it prints to stderr)."""
-    try:
-        root = ElementTree.parse(path).getroot()
-    except ElementTree.ParseError as err:
-        raise ConfigError("robot.urdf", f"{path}: does not load as URDF (not well-formed XML: {err})", file) from err
-    except OSError as err:
-        raise ConfigError("robot.urdf", f"{path}: cannot be read ({err.strerror or err})", file) from err
-    if root.tag != "robot":
-        raise ConfigError("robot.urdf", f"{path}: does not load as URDF (the root element is <{root.tag}>, "
-                          "not <robot>)", file)
-    movable = [j for j in root.iter("joint") if j.get("type") not in ("fixed", None)]
-    if len(movable) > MAX_LINKS:
-        raise ConfigError("robot.urdf", f"{path}: {len(movable)} movable joints; fps-qp takes at most {MAX_LINKS}",
-                          file)
 
 
 def initial_configuration(config: Config, robot: Robot) -> np.ndarray:
     """``robot.initial_q_deg`` in radians, checked against the joint count and limits."""
-    file = config.source or None
+    file = config.origin("robot.initial_q_deg")
     if config.robot.initial_q_deg is None:
         return np.clip(np.zeros(robot.n), robot.lower, robot.upper)
     q = np.radians(np.asarray(config.robot.initial_q_deg, dtype=float))
@@ -172,7 +153,7 @@ def build_tasks(config: Config, robot: Robot, space: TaskSpace) -> list[Task]:
     limits, damping."""
     c, w = config.controller, config.weights
     axes = None if w.task_axes is None else np.array(w.task_axes, dtype=float)
-    return [EndEffectorTask(w.primary, space, axes, c.gain, c.max_tip_speed),
+    return [EndEffectorTask(w.primary, space, axes, c.gain, c.max_tip_speed, c.tolerance),
             ObstacleTask(w.obstacle, config.scene.obstacle_influence),
             JointLimitTask(w.joint_limit, robot.lower, robot.upper, math.radians(w.joint_limit_margin_deg)),
             DampingTask(w.damping)]
@@ -188,7 +169,8 @@ def build_limits(config: Config, robot: Robot) -> list[Limit]:
     if c.max_joint_speed:
         limits.append(JointVelocityLimit(c.max_joint_speed, robot.n, robot.joint_names))
     if c.obstacle_dampers:
-        limits.append(ObstacleDamper(c.damper_gain, c.safety_distance, c.damper_influence, c.dt))
+        limits.append(ObstacleDamper(c.damper_gain, c.safety_distance, c.damper_influence, c.dt,
+                                     c.damper_form, c.damper_speed))
     return limits
 
 
@@ -206,7 +188,7 @@ def build_controller(config: Config) -> Controller:
     try:
         method_class = get_method(config.controller.method)
     except KeyError as err:
-        raise ConfigError("controller.method", str(err.args[0]), config.source or None) from err
+        raise ConfigError("controller.method", str(err.args[0]), config.origin("controller.method")) from err
     method = method_class.from_config(config, robot, tasks)
     limits = build_limits(config, robot)   # config validation refused limits for a closed form
     return Controller(robot, scene, tasks, limits, method, q0=q0, tolerance=config.controller.tolerance,

@@ -1,8 +1,9 @@
 """The ``fps-qp`` command line.
 
-Exit codes: 0 the run reached its goal (or the command succeeded); 1 a run that failed
-for a reason found from the geometry or in the loop (``result.json`` written); 2 input
-rejected before anything ran (one line on stderr, nothing written).
+Exit codes (README "Exit codes and failure reasons"): 0 the run reached its goal (or the
+command succeeded); 1 a run that failed for a reason found from the geometry or in the loop
+(``result.json`` written); 2 input rejected, or the output folder unusable, before anything
+ran, or a run whose files could not be written (one line on stderr, no run left written).
 """
 
 from __future__ import annotations
@@ -18,14 +19,21 @@ __all__ = ["main", "build_parser"]
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .config import load_config
+    from .results import OutputError, check_output_dir, named_folder
     from .runner import run
 
     config = load_config(args.config, args.set or [])
-    out = Path(args.out) if args.out else Path("runs") / config.name
+    if args.out is not None:
+        out = check_output_dir(args.out, "--out")
+    else:
+        out = check_output_dir(named_folder("runs", config.name, f"config file {args.config}"), "run folder")
     result = run(config, out_dir=out, progress=not args.quiet)
     if args.plots:
         from .plots import plot_run
-        plot_run(out)
+        try:
+            plot_run(out)
+        except OutputError as err:
+            raise OutputError(err.path, f"{err.why} (the run's own files are complete: {result.summary()})") from err
     print(f"{result.summary()} -> {out}")
     return 0 if result.reached else 1
 
@@ -40,7 +48,10 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     if args.output in (None, "-"):
         sys.stdout.write(text)
     else:
-        Path(args.output).write_text(text)
+        try:
+            Path(args.output).write_text(text)
+        except OSError as err:
+            raise FpsQpError(f"-o {args.output}: cannot be written ({err.strerror or err})") from err
         print(f"wrote {args.output}: {args.links} links of {args.link_length} m, limits +/-{args.limit_deg} deg")
     return 0
 
@@ -68,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="fps-qp",
         description="Inverse kinematics of redundant arms: weighted multi-task QP (Eq. 19), FPS scheduling, "
                     "potential-field and A* planning, Dynamixel AX-12 output.",
-        epilog="Exit codes: 0 reached, 1 the run failed (result.json says why), 2 input rejected (nothing written).")
+        epilog="Exit codes: 0 reached, 1 the run failed (result.json says why), 2 input rejected or the output "
+               "not writable (one line, no run written).")
     from . import __version__
     parser.add_argument("--version", action="version", version=f"fps-qp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -105,8 +117,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_MESSAGE_CHARS = 2000
+
+
 def _one_line(message: str) -> str:
-    """The message with newlines and other unprintable characters escaped: one line, always."""
+    """The message with newlines and other unprintable characters escaped, and at most
+    2000 characters: one line, always."""
+    if len(message) > _MESSAGE_CHARS:
+        message = message[:_MESSAGE_CHARS - 3] + "..."
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
 
 

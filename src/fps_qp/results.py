@@ -1,7 +1,8 @@
 """The result of one run and its folder: ``result.json``, ``trajectory.csv``, ``path.csv``.
 
-This module owns the result schema and the names of the files in a run folder. ``fps-qp
-run``, :func:`fps_qp.run` and the comparison harness all write a run through
+This module owns the result schema; the names of the files in a run folder and the rules
+of writing one live in :mod:`fps_qp.run_folder` and are re-exported here. ``fps-qp run``,
+:func:`fps_qp.run` and the comparison harness all write a run through
 :meth:`RunResult.write`; the figures (and anyone else) read one back through
 :func:`read_run`. It imports neither the rig (pyserial) nor matplotlib: the figures and the
 rig import the file names from here, not the reverse.
@@ -13,7 +14,12 @@ A run folder:
   task's stored values (``ee_x, ee_y`` planar; ``ee_z`` in 3-D; ``ee_qx..ee_qw`` for a pose);
 * ``path.csv``: the planned waypoints, the same task columns without ``ee_``;
 * ``fps_weights.csv``: ``iteration, waypoint, scale`` of each FPS weight change, for a run
-  with an FPS scheduler only.
+  with an FPS scheduler only;
+* ``.fps-qp-files`` (:data:`MANIFEST`): the names of the files fps-qp wrote there (these,
+  the figures, the rig's log), one a line.
+
+Writing (:func:`~fps_qp.run_folder.write_files`) never leaves a file that claims more than the
+others hold, and removes only what an earlier fps-qp run wrote.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,33 +35,22 @@ from typing import Any
 import numpy as np
 
 from .errors import FpsQpError
+from .run_folder import (DERIVED_FILES, FPS_WEIGHTS_CSV, MANIFEST, PATH_CSV, RESULT_JSON, RIG_LOG_CSV,
+                         RIG_PLOT_PNG, RUN_FIGURES, RUN_FIGURES_3D, RUN_FILES, TRAJECTORY_CSV, OutputError,
+                         check_output_dir, is_folder_name, named_folder, record_files, write_files,
+                         written_files)
 from .task_space import TaskSpace
 
 __all__ = [
     "RunResult", "RunRecord", "read_run", "REASON_CODES", "SCHEMA_VERSION",
     "RESULT_JSON", "TRAJECTORY_CSV", "PATH_CSV", "FPS_WEIGHTS_CSV", "RUN_FIGURES", "RUN_FIGURES_3D",
-    "RIG_LOG_CSV", "RIG_PLOT_PNG", "DERIVED_FILES",
+    "RIG_LOG_CSV", "RIG_PLOT_PNG", "DERIVED_FILES", "RUN_FILES", "MANIFEST", "OutputError",
+    "write_files", "record_files", "written_files", "check_output_dir", "named_folder", "is_folder_name",
 ]
 
 SCHEMA_VERSION = 1
 REASON_CODES = ("budget", "collision", "self_collision", "non_finite", "solver_failed", "goal_unreachable",
                 "goal_in_obstacle", "start_in_collision", "planner_stalled", "no_path")
-
-RESULT_JSON = "result.json"
-TRAJECTORY_CSV = "trajectory.csv"
-PATH_CSV = "path.csv"
-FPS_WEIGHTS_CSV = "fps_weights.csv"
-#: The figures of a planar run (:func:`fps_qp.plots.plot_run`).
-RUN_FIGURES = ("potential_field.png", "arm_snapshots.png", "joint_angles.png", "tip_error.png")
-#: The figures of a 3-D run (position or pose task).
-RUN_FIGURES_3D = ("arm_3d.png", "joint_angles.png", "tip_error.png")
-#: What the rig's player writes into a run folder (:mod:`fps_qp.rig.player`).
-RIG_LOG_CSV = "rig_log.csv"
-RIG_PLOT_PNG = "rig_commanded_vs_measured.png"
-#: Files that describe a run and that a new run in the same folder removes first.
-DERIVED_FILES = tuple(dict.fromkeys((TRAJECTORY_CSV, FPS_WEIGHTS_CSV, *RUN_FIGURES, *RUN_FIGURES_3D,
-                                     RIG_LOG_CSV, RIG_PLOT_PNG)))
-
 
 @dataclass
 class RunResult:
@@ -127,32 +122,41 @@ class RunResult:
         return _finite(doc)
 
     def write(self, out_dir: str | Path, *, trajectory: bool = True) -> Path:
-        """Write the run folder (module docstring) and return its path.
+        """Write the run folder (module docstring) through :func:`write_files` and return its path.
 
-        What an earlier run left in the folder (:data:`DERIVED_FILES`: its trajectory,
-        figures, FPS weights, rig log) is removed first, so that nothing in it describes
-        another run.
+        Files of an earlier fps-qp run in the folder that this run does not write (its
+        trajectory, FPS weights, figures, rig log; listed in :data:`MANIFEST`) are removed,
+        so that nothing in it describes another run; files fps-qp did not write stay.
 
         Args:
             out_dir: The run folder; created when missing.
             trajectory: Write ``trajectory.csv`` (a comparison may leave it out: it takes
                 hundreds of MB for a run that spends its whole budget).
+
+        Raises:
+            OutputError: A file cannot be written; the folder is left as it was.
         """
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        for name in DERIVED_FILES:
-            (out / name).unlink(missing_ok=True)
-        (out / RESULT_JSON).write_text(json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")
         task = TaskSpace(self.task_space)
+        writers: dict[str, Callable[[Path], None]] = {}
         if trajectory:
+            header = ["iteration", "t", "waypoint", *self.joint_names, *task.columns]
             rows = ([k, repr(k * self.dt), int(wp), *_reprs(q), *_reprs(tip[:task.width])]
                     for k, (q, tip, wp) in enumerate(zip(self.trajectory_q, self.trajectory_tip,
                                                          self.trajectory_waypoint)))
-            _write_csv(out / TRAJECTORY_CSV, ["iteration", "t", "waypoint", *self.joint_names, *task.columns], rows)
-        _write_csv(out / PATH_CSV, task.path_columns, (_reprs(p[:task.width]) for p in self.path))
+            writers[TRAJECTORY_CSV] = lambda path: _write_csv(path, header, rows)
+        writers[PATH_CSV] = lambda path: _write_csv(path, task.path_columns,
+                                                    (_reprs(p[:task.width]) for p in self.path))
         if self.fps_weight_changes is not None:
-            _write_csv(out / FPS_WEIGHTS_CSV, ["iteration", "waypoint", "scale"],
-                       ([i, wp, repr(s)] for i, wp, s in self.fps_weight_changes))
+            writers[FPS_WEIGHTS_CSV] = lambda path: _write_csv(
+                path, ["iteration", "waypoint", "scale"], ([i, wp, repr(s)] for i, wp, s in self.fps_weight_changes))
+        text = json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n"
+        writers[RESULT_JSON] = lambda path: path.write_text(text)
+        try:
+            write_files(out, writers, new_run=True)
+        except OutputError as err:
+            raise OutputError(err.path, f"{err.why}; the run finished ({self.status}) but none of its files "
+                              "were kept") from err
         return out
 
     def summary(self) -> str:

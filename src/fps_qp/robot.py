@@ -17,6 +17,7 @@ added to the model and nothing in it is mutated.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +27,7 @@ import pinocchio as pin
 from .compiled import jit
 from .errors import UrdfError
 from .example_robots import example_robot_urdf
-from .urdf import planar_chain_urdf
+from .urdf import MAX_URDF_BYTES, captured_stderr, inspect_urdf, planar_chain_urdf
 
 __all__ = ["Robot", "KinematicState", "bundled_urdf", "shifted_jacobian"]
 
@@ -194,6 +195,7 @@ class Robot:
             if joint.nq == 1:
                 lower[joint.idx_v] = model.lowerPositionLimit[joint.idx_q]
                 upper[joint.idx_v] = model.upperPositionLimit[joint.idx_q]
+        _check_chain(self.joint_names, lower, upper, source, end_effector)
         self.lower = lower
         self.upper = upper
         support = np.zeros((self.n, self.n), dtype=bool)
@@ -207,6 +209,9 @@ class Robot:
         self._parallel_axis = self._detect_parallel_axes()
         q0 = np.clip(np.zeros(self.n), self.lower, self.upper)
         self.link_lengths = np.linalg.norm(np.diff(self.state(q0).joint_points, axis=0), axis=1)
+        if not self.link_lengths.sum() > 1e-9:
+            raise UrdfError(f"{source or 'model'}: the chain to {end_effector!r} has zero length (every joint and the "
+                            "end-effector at one point): no goal is reachable; check the joints' <origin>")
         #: Radius of each link's capsule [m] (0: the segment itself, the paper's model).
         self.link_radii = np.zeros(self.n)
         #: Links of non-zero length: consecutive joint origins that coincide (a Panda's
@@ -287,28 +292,54 @@ class Robot:
         """Load a URDF file.
 
         Raises:
-            UrdfError: The file is missing, does not parse, or has no such frame.
+            UrdfError: The file is missing, does not parse, has no such frame, or makes no
+                sense as an arm (:meth:`_from_text`).
         """
         path = Path(path)
         if not path.is_file():
             raise UrdfError(f"URDF file not found: {path}")
         try:
-            model = pin.buildModelFromUrdf(str(path))
-        except (RuntimeError, ValueError) as err:
-            raise UrdfError(f"{path}: does not load as URDF ({str(err).strip().splitlines()[0]})") from err
-        robot = cls(model, end_effector, source=str(path), locked_q=locked_q)
+            with open(path, "rb") as fh:
+                text = fh.read(MAX_URDF_BYTES + 1)
+        except OSError as err:
+            raise UrdfError(f"{path}: cannot be read ({err.strerror or err})") from err
+        if len(text) > MAX_URDF_BYTES:
+            raise UrdfError(f"{path}: is larger than {MAX_URDF_BYTES:,} bytes; fps-qp reads URDFs up to that")
+        robot = cls._from_text(text, end_effector, str(path), locked_q, lambda: pin.buildModelFromUrdf(str(path)))
         robot.urdf_path = path
         return robot
 
     @classmethod
     def from_urdf_string(cls, text: str, end_effector: str = "tip", source: str = "<urdf>",
                          locked_q: dict[str, float] | None = None) -> "Robot":
-        """Load a URDF document held in memory."""
-        try:
-            model = pin.buildModelFromXML(text)
-        except (RuntimeError, ValueError) as err:
-            raise UrdfError(f"{source}: does not load as URDF ({str(err).strip().splitlines()[0]})") from err
-        return cls(model, end_effector, source=source, locked_q=locked_q)
+        """Load a URDF document held in memory (checked as :meth:`from_urdf` checks a file)."""
+        return cls._from_text(text, end_effector, source, locked_q, lambda: pin.buildModelFromXML(text))
+
+    @classmethod
+    def _from_text(cls, text: str | bytes, end_effector: str, source: str, locked_q: dict[str, float] | None,
+                   parse: Callable[[], pin.Model]) -> "Robot":
+        """The arm of a URDF document: checked in Python first (:func:`~fps_qp.urdf.inspect_urdf`),
+        parsed by ``parse`` with the C++ parser's stderr captured into the error, then its
+        chain checked (:meth:`__init__`); a mimic joint on the chain is refused (fps-qp
+        would drive it as an independent joint)."""
+        summary = inspect_urdf(text, source)
+        failure = None
+        with captured_stderr() as printed:
+            try:
+                model = parse()
+            except (RuntimeError, ValueError) as err:
+                failure = err
+        if failure is not None:
+            said = [line.split(":", 1)[1].strip() for line in printed if line.strip().startswith("Error:")]
+            detail = (str(failure).strip().splitlines() or [type(failure).__name__])[0]
+            raise UrdfError(f"{source}: does not load as URDF ({said[0][:200] if said else detail})") from failure
+        robot = cls(model, end_effector, source=source, locked_q=locked_q)
+        mimicking = [name for name in robot.joint_names if name in summary.mimic]
+        if mimicking:
+            raise UrdfError(f"{source}: joint {mimicking[0]!r} mimics {summary.mimic[mimicking[0]]!r} (<mimic>); "
+                            "fps-qp does not model mimic joints yet: make it a joint of its own, or keep it "
+                            "off the chain to the end-effector")
+        return robot
 
     @classmethod
     def from_example_robot_data(cls, name: str, end_effector: str | None = None,
@@ -388,6 +419,22 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.source!r}, n={self.n}, end_effector={self.end_effector!r})"
+
+
+def _check_chain(joint_names: list[str], lower: np.ndarray, upper: np.ndarray, source: str,
+                 end_effector: str) -> None:
+    """A chain fps-qp can control: at least one joint, each with ``lower <= upper``.
+
+    Raises:
+        UrdfError: Naming the joint.
+    """
+    if not joint_names:
+        raise UrdfError(f"{source or 'model'}: no movable joint on the chain to {end_effector!r}: nothing to "
+                        "control (are all its joints fixed?)")
+    for name, lo, hi in zip(joint_names, lower, upper):
+        if not lo <= hi:
+            raise UrdfError(f"{source or 'model'}: joint {name!r} has its lower limit {lo:g} above its upper "
+                            f"limit {hi:g} (<limit lower=... upper=...>, in rad)")
 
 
 def chain_lock(model: pin.Model, end_effector: str,

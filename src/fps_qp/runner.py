@@ -20,8 +20,8 @@ from .config import Config, config_to_dict
 from .controller import Controller
 from .errors import ConfigError, PlanningError
 from .loop import LoopOutcome, LoopSettings, run_loop
-from .planning import grid_cell_count, plan_path
-from .results import RunResult
+from .planning import Deadline, grid_cell_count, plan_path
+from .results import RunResult, check_output_dir
 from .task_space import TaskSpace, slerp_path
 
 __all__ = ["MAX_GRID_CELLS", "loop_settings", "run"]
@@ -49,6 +49,9 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
     A run that fails (for a reason found from the geometry or in the loop) returns a
     result with ``status == "failed"`` and its reason; it does not raise.
 
+    ``controller.max_wall_time_s`` covers planning and the loop together: the planner gets
+    the deadline (and fails with reason ``budget`` past it), the loop what is left of it.
+
     Numerical trouble inside the method (a singular system, a backend that raises or
     returns no solution, a non-finite or misshapen velocity) ends the run with
     ``solver_failed`` or ``non_finite``; it never escapes as a raw exception.
@@ -58,11 +61,15 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
             outside its limits, unknown solver, a planner grid over ``MAX_GRID_CELLS``):
             nothing is written.
         TypeError: ``config`` is not a :class:`~fps_qp.config.Config`.
+        OutputError: ``out_dir`` cannot be written (checked before anything runs).
     """
     if not isinstance(config, Config):
         raise TypeError(f"fps_qp.run takes a Config (from fps_qp.load_config or fps_qp.config_from_dict), "
                         f"got {type(config).__name__}")
+    if out_dir is not None:
+        check_output_dir(out_dir, "out_dir")
     controller = controller or build_controller(config)
+    budget = Deadline.after(config.controller.max_wall_time_s)
     q0 = controller.q0
     space = controller.space
     here = controller.evaluate(q0)
@@ -84,12 +91,14 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
         result = early(*failure)
     else:
         try:
-            path = _plan(space, start, controller.scene, planner, base)
+            path = _plan(space, start, controller.scene, planner, base, budget)
         except PlanningError as err:
             result = early(err.reason_code, str(err))
         else:
             bar = _ProgressBar(len(path)) if progress else None
-            outcome = run_loop(controller, path, loop_settings(config), progress=bar.update if bar else None)
+            settings = dataclasses.replace(loop_settings(config), max_wall_time_s=max(budget.remaining(), 0.0))
+            outcome = run_loop(controller, path, settings, progress=bar.update if bar else None)
+            _name_the_whole_budget(outcome, settings.max_wall_time_s, budget)
             if bar:
                 bar.close()
             result = _result(config, controller, outcome, path)
@@ -98,9 +107,20 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
     return result
 
 
-def _plan(space: TaskSpace, start: np.ndarray, scene, planner, base: np.ndarray) -> np.ndarray:
+def _name_the_whole_budget(outcome: LoopOutcome, loop_budget: float, budget: Deadline) -> None:
+    """Say ``controller.max_wall_time_s`` in the loop's wall-time reason, not the part of it
+    that planning left to the loop (the figure the loop was given)."""
+    given = f"wall-time budget of {loop_budget:g} s exhausted"
+    if outcome.reason_code == "budget" and outcome.reason and outcome.reason.startswith(given):
+        planning = budget.budget_s - loop_budget
+        outcome.reason = (f"wall-time budget of {budget.budget_s:g} s exhausted{outcome.reason[len(given):]} "
+                          f"(planning took {planning:.3g} s of it)")
+
+
+def _plan(space: TaskSpace, start: np.ndarray, scene, planner, base: np.ndarray, deadline: Deadline) -> np.ndarray:
     """The tip's path in the task's own rows (a pose path turns the orientation along it)."""
-    positions = plan_path(start[:len(space.rows)], scene.goal, scene.obstacles, planner, base=base)
+    positions = plan_path(start[:len(space.rows)], scene.goal, scene.obstacles, planner, base=base,
+                          deadline=deadline)
     if space.kind != "pose":
         return positions
     goal_orientation = scene.goal_orientation if scene.goal_orientation is not None else start[3:]

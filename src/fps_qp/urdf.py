@@ -1,10 +1,54 @@
-"""URDF text for planar serial chains (the paper's arms, and any other length)."""
+"""URDF text: generated for planar serial chains (the paper's arms, and any other length),
+and checked before Pinocchio's C++ parser reads any other.
+
+urdfdom prints its complaints to the process's stderr (several lines before fps-qp could
+say anything) and reads ``nan`` where a number should be; :func:`inspect_urdf` refuses such
+a document in Python first, and :func:`captured_stderr` keeps the parser's own lines off
+the terminal (they go into the error message instead).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
+import tempfile
+import xml.etree.ElementTree as ElementTree
+from collections.abc import Iterator
+from typing import NamedTuple
 
-__all__ = ["planar_chain_urdf"]
+from .errors import UrdfError
+
+__all__ = ["planar_chain_urdf", "inspect_urdf", "captured_stderr", "UrdfSummary", "MAX_JOINTS", "MAX_URDF_BYTES"]
+
+MAX_JOINTS = 100
+"""Most movable joints a URDF (or ``robot.planar_chain.links``) may have: building the model
+grows much faster than linearly in the joint count (300 links take ~2 GB)."""
+MAX_URDF_BYTES = 16_000_000
+"""Largest URDF file read [bytes] (the meshes live in files of their own)."""
+
+# The attributes URDF defines as numbers (space-separated vectors included), by element.
+_NUMERIC = {
+    "origin": ("xyz", "rpy"), "axis": ("xyz",), "limit": ("lower", "upper", "effort", "velocity"),
+    "mass": ("value",), "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), "box": ("size",),
+    "cylinder": ("radius", "length"), "sphere": ("radius",), "capsule": ("radius", "length"),
+    "mesh": ("scale",), "dynamics": ("damping", "friction"), "mimic": ("multiplier", "offset"),
+    "safety_controller": ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"),
+    "calibration": ("rising", "falling"),
+}
+
+
+class UrdfSummary(NamedTuple):
+    """What :func:`inspect_urdf` found.
+
+    Attributes:
+        movable: Joints that are not ``fixed``.
+        mimic: ``{joint: the joint it mimics}`` of every ``<mimic>`` joint.
+    """
+
+    movable: int
+    mimic: dict[str, str]
 
 
 def planar_chain_urdf(links: int, link_length: float, joint_limit_deg: float = 100.0,
@@ -68,3 +112,86 @@ def planar_chain_urdf(links: int, link_length: float, joint_limit_deg: float = 1
         '</robot>',
     ]
     return "\n".join(out) + "\n"
+
+
+def inspect_urdf(text: str | bytes, source: str) -> UrdfSummary:
+    """Check a URDF document before the C++ parser sees it.
+
+    Args:
+        text: The document.
+        source: Its file (or a description), named in errors.
+
+    Raises:
+        UrdfError: Not well-formed XML, XML entity declarations (a URDF needs none; they can
+            expand without bound), a root other than ``<robot>``, a numeric attribute that
+            is not a finite number (``nan``, ``inf``, a word), a moving joint's zero axis,
+            or more than :data:`MAX_JOINTS` movable joints.
+    """
+    if "<!ENTITY" in (text.decode("utf-8", "replace") if isinstance(text, bytes) else text):
+        raise UrdfError(f"{source}: declares XML entities (<!ENTITY>); a URDF needs none")
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as err:
+        raise UrdfError(f"{source}: does not load as URDF (not well-formed XML: {err})") from err
+    if root.tag != "robot":
+        raise UrdfError(f"{source}: does not load as URDF (the root element is <{str(root.tag)[:40]}>, not <robot>)")
+    for element in root.iter():
+        for name in _NUMERIC.get(element.tag, ()):
+            value = element.get(name)
+            if value is not None and not _finite_numbers(value):
+                raise UrdfError(f"{source}: <{element.tag} {name}={value[:40]!r}> of {_owner(root, element)} "
+                                "is not a finite number (or vector of numbers)")
+    joints = list(root.iter("joint"))
+    moving = [j for j in joints if j.get("type") not in ("fixed", None)]
+    for joint in moving:
+        axis = joint.find("axis")
+        if axis is not None and not _nonzero_vector(axis.get("xyz", "1 0 0")):
+            raise UrdfError(f"{source}: <axis xyz={axis.get('xyz', '')[:40]!r}> of joint "
+                            f"{str(joint.get('name'))[:60]!r} is not a non-zero vector of 3 numbers")
+    movable = len(moving)
+    if movable > MAX_JOINTS:
+        raise UrdfError(f"{source}: {movable} movable joints; fps-qp takes at most {MAX_JOINTS}")
+    mimic = {str(j.get("name")): str(m.get("joint")) for j in joints if (m := j.find("mimic")) is not None}
+    return UrdfSummary(movable, mimic)
+
+
+def _finite_numbers(value: str) -> bool:
+    try:
+        return all(math.isfinite(float(token)) for token in value.split())
+    except ValueError:
+        return False
+
+
+def _nonzero_vector(value: str) -> bool:
+    numbers = [float(token) for token in value.split()]
+    return len(numbers) == 3 and math.hypot(*numbers) > 1e-12
+
+
+def _owner(root: ElementTree.Element, element: ElementTree.Element) -> str:
+    """``joint 'joint2'`` or ``link 'link3'``: the named element that holds ``element``."""
+    for owner in (*root.iter("joint"), *root.iter("link")):
+        if any(e is element for e in owner.iter()):
+            return f"{owner.tag} {str(owner.get('name'))[:60]!r}"
+    return "the robot"
+
+
+@contextlib.contextmanager
+def captured_stderr() -> Iterator[list[str]]:
+    """Redirect the process's stderr (file descriptor 2, where C++ code prints) into a
+    temporary file for the block; the list it yields receives the lines printed."""
+    lines: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):   # no fd 2 to redirect: let it print
+        yield lines
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(sink.read(4000).decode("utf-8", "replace").splitlines())

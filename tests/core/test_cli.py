@@ -128,10 +128,15 @@ def test_urdf_command_writes_a_loadable_chain(tmp_path) -> None:
     assert main(["urdf", "--links", "0", "--link-length", "0.04"]) == 2
 
 
-def test_a_new_run_leaves_nothing_of_an_earlier_one(tmp_path) -> None:
+def test_a_new_run_leaves_nothing_of_an_earlier_one_and_keeps_what_fps_qp_did_not_write(tmp_path) -> None:
+    from fps_qp.results import record_files
+
     out = tmp_path / "same"
     assert main(["run", CS2, "--out", str(out), "--quiet"]) == 0              # fps: writes fps_weights.csv
-    (out / "tip_error.png").write_bytes(b"stale")
+    (out / "tip_error.png").write_bytes(b"stale figure")                      # as `--plots` would, recorded
+    record_files(out, ["tip_error.png"])
+    (out / "joint_angles.png").write_bytes(b"the user's")                     # not fps-qp's: it stays
     assert main(["run", CS2, "--out", str(out), "--quiet", "--set", "controller.method=wln"]) == 0
     assert not (out / "fps_weights.csv").exists() and not (out / "tip_error.png").exists()
+    assert (out / "joint_angles.png").read_bytes() == b"the user's"
     assert json.loads((out / "result.json").read_text())["method"] == "wln"

@@ -1,8 +1,8 @@
 """The results module: one writer and one reader of a run folder.
 
 The writer's bytes are pinned by the regression set (``/work/golden``); here: a written run
-reads back exactly, the FPS block follows ``fps_weight_changes`` (None or a list), an
-earlier run's files go, the columns follow the task, and writing imports neither the rig
+reads back exactly, the FPS block follows ``fps_weight_changes`` (None or a list), the files
+an earlier fps-qp run wrote go (and only those), the columns follow the task, and writing imports neither the rig
 (pyserial) nor matplotlib.
 """
 
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from fps_qp.errors import FpsQpError
-from fps_qp.results import (DERIVED_FILES, FPS_WEIGHTS_CSV, RIG_LOG_CSV, RIG_PLOT_PNG, RUN_FIGURES_3D, RunResult,
-                            read_run)
+from fps_qp.results import (DERIVED_FILES, FPS_WEIGHTS_CSV, MANIFEST, RIG_LOG_CSV, RIG_PLOT_PNG, RUN_FIGURES_3D,
+                            RunResult, read_run, record_files)
 
 from ..conftest import REPO
 
@@ -74,16 +74,30 @@ def test_the_fps_block_follows_the_weight_changes_not_the_method_name(tmp_path):
     assert read_run(tmp_path / "one").doc["fps"] == {"weight_changes": 1, "final_scale": 2.5}
 
 
-def test_writing_removes_what_an_earlier_run_left(tmp_path):
-    for name in (*DERIVED_FILES, "log.txt", "row.json"):
-        (tmp_path / name).write_text("stale")
+def test_writing_removes_what_an_earlier_run_wrote_and_nothing_else(tmp_path):
+    _result(changes=[(1, 1, 0.5)]).write(tmp_path)                   # trajectory, path, fps weights
+    (tmp_path / "tip_error.png").write_text("figure")                  # as plot_run would, recorded
+    (tmp_path / RIG_LOG_CSV).write_text("log")
+    record_files(tmp_path, ["tip_error.png", RIG_LOG_CSV])
+    for name in ("joint_angles.png", RIG_PLOT_PNG, "log.txt", "row.json"):
+        (tmp_path / name).write_text("not fps-qp's")                   # a user's, the harness's
     _result(changes=None).write(tmp_path, trajectory=False)
     left = {p.name for p in tmp_path.iterdir()}
-    assert left == {"result.json", "path.csv", "log.txt", "row.json"}   # the harness's own files stay
+    assert left == {"result.json", "path.csv", MANIFEST, "joint_angles.png", RIG_PLOT_PNG, "log.txt", "row.json"}
+    assert (tmp_path / MANIFEST).read_text().split() == ["path.csv", "result.json"]
     with pytest.raises(FpsQpError, match="no trajectory.csv"):
         read_run(tmp_path)
     record = read_run(tmp_path, trajectory=False)
     assert record.q.shape == (0, 3) and record.tip.shape == (0, 2) and record.path.shape == (4, 2)
+
+
+def test_a_folder_of_an_fps_qp_without_manifest_gives_up_its_data_files_only(tmp_path):
+    _result(changes=[(1, 1, 0.5)]).write(tmp_path)
+    (tmp_path / MANIFEST).unlink()                                     # as an older fps-qp left it
+    (tmp_path / "tip_error.png").write_text("a figure, or a user's file: unknown")
+    _result(changes=None).write(tmp_path, trajectory=False)
+    assert not (tmp_path / "trajectory.csv").exists() and not (tmp_path / FPS_WEIGHTS_CSV).exists()
+    assert (tmp_path / "tip_error.png").exists()
 
 
 def test_the_rig_and_the_figures_name_their_files_from_here():

@@ -5,6 +5,7 @@ starts can run forever."""
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import pytest
@@ -56,7 +57,9 @@ def test_wall_time_budget_stops_a_slow_method(monkeypatch, tmp_path) -> None:
     assert time.perf_counter() - start < 3.0
     assert result.reason_code == "budget" and "wall-time budget of 0.3 s" in result.reason
     assert 5 <= result.iterations <= 20
-    assert result.wall_time_s >= 0.3
+    # The budget covers planning and the loop together; the loop had what planning left.
+    planning = float(re.search(r"planning took ([0-9.e+-]+) s", result.reason).group(1))
+    assert result.wall_time_s + planning >= 0.3 - 1e-3
     check_result_files(tmp_path, config=config)
 
 

@@ -49,19 +49,20 @@ def _error_of(overrides: dict) -> ConfigError:
     return info.value
 
 
-def _wrong_type_value(hint):
+def _wrong_type_value(hint, meta):
     if hint is bool:
         return "maybe"
     if hint in (int, float):
         return "abc"
     if hint is str:
         return 3
-    return 3      # tuples: a scalar where a list is wanted
+    # tuples: a scalar where a list is wanted (a word where one value for all is allowed)
+    return "abc" if meta.get("scalar") else 3
 
 
-@pytest.mark.parametrize("key, hint", [(k, h) for k, h, _ in LEAVES], ids=[k for k, _, _ in LEAVES])
-def test_every_key_rejects_a_wrong_type_naming_the_key_and_file(key, hint) -> None:
-    err = _error_of({key: _wrong_type_value(hint)})
+@pytest.mark.parametrize("key, hint, meta", LEAVES, ids=[k for k, _, _ in LEAVES])
+def test_every_key_rejects_a_wrong_type_naming_the_key_and_file(key, hint, meta) -> None:
+    err = _error_of({key: _wrong_type_value(hint, meta)})
     assert err.key == key or (key.startswith("robot.") and err.key.startswith("robot")), str(err)
     assert err.file == str(CS2)
     assert str(err).startswith(f"{CS2}: ")
@@ -215,7 +216,7 @@ def test_bad_files_exit_2_with_one_line_naming_the_file(tmp_path, setup, fragmen
     (["=1"], "--set needs dotted.key=value"),
     (["controller.tolerance"], "--set needs dotted.key=value"),
     (["controller..tolerance=1"], "without empty parts"),
-    (["controller.tolerance=[1"], "is not valid YAML"),
+    (["controller.tolerance=[1"], "value '[1': YAML syntax error at line 1"),
     (["controller.tolerance="], "controller.tolerance: must be a number, got None"),
     (["scene.goal.x=1"], "scene.goal: is not a section"),
 ])

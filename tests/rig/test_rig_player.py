@@ -23,7 +23,7 @@ from fps_qp.rig.protocol import (
     parse_packet,
     write_packet,
 )
-from fps_qp.rig.units import TICK_RAD
+from fps_qp.rig.units import TICK_RAD, ticks_per_frame
 from fps_qp.rig.virtual import VirtualRig
 
 TORQUE_OFF = write_packet(BROADCAST_ID, Register.TORQUE_ENABLE, b"\x00")
@@ -76,26 +76,32 @@ def test_ramp_from_where_the_servos_stand(run_dir: Path, fast_rig: RigConfig,
     result = play(run_dir, fast_rig, port=rig.device_path, plot=False)
     assert rig.drain()
     assert result.completed, result.message
-    expected = math.ceil((212 * TICK_RAD) / (fast_rig.speed_limit / fast_rig.rate_hz))
-    assert result.ramp_frames == pytest.approx(expected, abs=1)
+    # 5.9 rad/s at 200 Hz allows 5.76 ticks a frame: whole ticks, so 5 (ticks_per_frame).
+    per_frame = ticks_per_frame(fast_rig.speed_limit, fast_rig.rate_hz)
+    assert per_frame == 5
+    assert result.ramp_frames == math.ceil(212 / per_frame)
     _, rows = read_log(run_dir)
     first = [float(rows[0][f"cmd_q{j}"]) for j in (1, 2)]
     assert first == pytest.approx([-212 * TICK_RAD, 188 * TICK_RAD], abs=1e-6)
     steps = np.abs(np.diff([[float(r[f"cmd_q{j}"]) for j in range(1, 6)] for r in rows], axis=0))
-    assert steps.max() <= fast_rig.speed_limit / fast_rig.rate_hz + TICK_RAD
+    assert steps.max() <= fast_rig.speed_limit / fast_rig.rate_hz + 1e-6   # the log's 6 decimals
 
 
 def test_speed_limit_stretches_time(tmp_path: Path, fast_rig: RigConfig,
                                     trajectory_writer: Callable[..., Path],
                                     virtual_rig: VirtualRig) -> None:
-    # 0.5 rad in 10 ms is 50 rad/s; at 5 rad/s it must take 0.1 s = 20 frames at 200 Hz.
+    # 0.5 rad in 10 ms is 50 rad/s. At 5 rad/s and 200 Hz a frame may move 4.89 ticks,
+    # so 4 whole ticks: 0.5 rad = 97.7 ticks take 25 frames (24.4 rounded up), plus the first.
     q = np.zeros((2, 5))
     q[1, 4] = 0.5
     run = trajectory_writer(tmp_path / "fast", [0.0, 0.01], q)
     rig = dataclasses.replace(fast_rig, speed_limit=5.0)
     result = play(run, rig, port=virtual_rig.device_path, plot=False, settle_s=0.0)
     assert virtual_rig.drain()
-    assert result.completed and result.frames_planned == 21
+    assert result.completed and result.frames_planned == 26
+    _, rows = read_log(run)
+    steps = np.abs(np.diff([float(r["cmd_q5"]) for r in rows]))
+    assert steps.max() <= 5.0 / 200.0 and steps.max() == pytest.approx(4 * TICK_RAD, abs=1e-6)
 
 
 def test_read_every(run_dir: Path, fast_rig: RigConfig, virtual_rig: VirtualRig) -> None:

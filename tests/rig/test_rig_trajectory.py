@@ -8,13 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fps_qp.errors import ConfigError
 from fps_qp.rig.config import RigConfig
 from fps_qp.rig.errors import TrajectoryError
-from fps_qp.rig.trajectory import check_trajectory, read_trajectory, resample, stretch_times
+from fps_qp.rig.trajectory import (MAX_FRAMES, check_trajectory, frame_rate_problem, read_trajectory, resample,
+                                   stretch_times)
+from fps_qp.rig.units import JointMap, TICK_RAD, ticks_per_frame
 
 
 def test_read_joint_columns_between_waypoint_and_ee(
@@ -116,6 +118,7 @@ def test_resample_keeps_endpoints_and_rate() -> None:
 )
 def test_resampled_frames_respect_speed_limit(rows: list[tuple[float, float, float]],
                                               rate: float, speed: float) -> None:
+    assume(frame_rate_problem(rate, speed) is None)
     t = np.cumsum([r[0] for r in rows])
     q = np.array([[r[1], r[2]] for r in rows])
     times, frames = resample(t, q, rate, speed)
@@ -123,3 +126,49 @@ def test_resampled_frames_respect_speed_limit(rows: list[tuple[float, float, flo
     assert np.all(steps <= speed / rate * (1 + 1e-9) + 1e-12)
     assert np.allclose(frames[-1], q[-1]) and np.allclose(frames[0], q[0])
     assert np.all(np.diff(times) > 0)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(0.0, 0.2), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)),
+             min_size=2, max_size=30),
+    st.floats(1.0, 1000.0),
+    st.floats(0.0117, 11.0),
+    st.floats(-0.3, 0.3),
+    st.sampled_from([-1, 1]),
+)
+def test_rounded_goals_respect_speed_limit(rows: list[tuple[float, float, float]], rate: float,
+                                           speed: float, offset: float, sign: int) -> None:
+    """The ticks actually sent, not just the angles, stay within the limit: consecutive
+    goals differ by at most floor(limit / rate / tick) ticks, whatever the offset."""
+    assume(frame_rate_problem(rate, speed) is None)
+    t = np.cumsum([r[0] for r in rows])
+    q = np.array([[r[1], r[2]] for r in rows])
+    _, frames = resample(t, q, rate, speed)
+    joint_map = JointMap((1, 2), (sign, 1), (offset, -offset))
+    ticks = np.rint(joint_map.ticks_float(frames))
+    steps = np.abs(np.diff(ticks, axis=0))
+    assert np.all(steps <= ticks_per_frame(speed, rate))
+    assert np.all(steps * TICK_RAD <= speed / rate)
+
+
+@pytest.mark.parametrize("rate, speed", [(0.0, 5.9), (1e-300, 5.9), (0.5, 5.9), (1000.5, 5.9), (math.inf, 5.9),
+                                         (math.nan, 5.9), (-50.0, 5.9), (196.0, 1.0), (50.0, 0.2), (2.3, 0.0116)])
+def test_rates_that_cannot_stream_are_refused(rate: float, speed: float) -> None:
+    assert frame_rate_problem(rate, speed) is not None
+    with pytest.raises(ConfigError) as err:
+        resample(np.array([0.0, 1.0]), np.array([[0.0], [0.1]]), rate, speed)
+    assert err.value.key == "rate_hz" and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("last_t", [1e7, 1e300, 1.7e308, 7300.0])
+def test_a_trajectory_too_long_to_play_is_refused_without_allocating(last_t: float) -> None:
+    with pytest.raises(TrajectoryError) as err:
+        resample(np.array([0.0, last_t]), np.zeros((2, 5)), 50.0, 5.9, file="run/trajectory.csv")
+    text = str(err.value)
+    assert text.startswith("run/trajectory.csv: ") and f"{MAX_FRAMES:,}" in text and "\n" not in text
+
+
+def test_the_longest_trajectory_plays() -> None:
+    times, frames = resample(np.array([0.0, (MAX_FRAMES - 2) / 50.0]), np.zeros((2, 1)), 50.0, 5.9)
+    assert len(frames) == MAX_FRAMES - 1

@@ -9,20 +9,25 @@ Weights that multiply a squared length (``weights.primary``, ``weights.obstacle`
 
 One module per concern: :mod:`.schema` (the sections as dataclasses, each key's unit,
 range and documentation), :mod:`.validation` (plain data -> :class:`Config`),
-:mod:`.loading` (YAML files and ``--set`` overrides), :mod:`.keys` (the key table).
+:mod:`.loading` (config files and ``--set`` overrides), :mod:`.reading` (the one YAML loader
+of configs, specs and rig.yaml, with its caps), :mod:`.keys` (the key table).
 """
 
 from .keys import describe_keys
-from .loading import apply_overrides, load_config, parse_overrides, parse_yaml, yaml_load
-from .schema import (COLLISION_MODELS, FPS_TASKS, MAX_LENGTH_M, MAX_LINKS, ROBOT_SOURCES,
-                     TASK_CHOICES, Config, ControllerConfig, GradientConfig, ObstacleConfig,
-                     PlanarChainConfig, RobotConfig, SceneConfig, WeightsConfig, config_to_dict)
-from .validation import config_from_dict
+from .loading import apply_overrides, load_config, parse_overrides
+from .reading import parse_yaml, read_yaml_file, short_repr, yaml_load
+from .schema import (COLLISION_MODELS, COMMAND_LINE, FPS_TASKS, MAX_ITEMS, MAX_LENGTH_M, MAX_LINKS,
+                     ROBOT_SOURCES, TASK_CHOICES, Config, ControllerConfig, GradientConfig,
+                     ObstacleConfig, PlanarChainConfig, RobotConfig, SceneConfig, WeightsConfig,
+                     config_to_dict)
+from .validation import config_from_dict, resolve_paths, resolve_urdf
 
 __all__ = [
     "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
     "ControllerConfig", "WeightsConfig", "GradientConfig",
-    "MAX_LINKS", "FPS_TASKS", "MAX_LENGTH_M", "ROBOT_SOURCES", "COLLISION_MODELS", "TASK_CHOICES",
+    "MAX_LINKS", "FPS_TASKS", "MAX_LENGTH_M", "MAX_ITEMS", "ROBOT_SOURCES", "COLLISION_MODELS",
+    "TASK_CHOICES", "COMMAND_LINE",
     "load_config", "config_from_dict", "config_to_dict", "parse_overrides", "apply_overrides",
-    "yaml_load", "parse_yaml", "describe_keys",
+    "yaml_load", "parse_yaml", "read_yaml_file", "short_repr", "resolve_urdf", "resolve_paths",
+    "describe_keys",
 ]

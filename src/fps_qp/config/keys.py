@@ -64,6 +64,7 @@ def describe_keys() -> list[tuple[str, str, str, str]]:
             unit = f.metadata.get("unit", "")
             if not unit and "[" in doc and "]" in doc.split("[", 1)[1]:
                 unit = doc.split("[", 1)[1].split("]", 1)[0]
+                unit = "" if "," in unit else unit    # "(x, y[, z])" is not a unit
             rows.append((key, repr(default) if not isinstance(default, str) else default, unit, doc))
 
     for name, cls in SECTIONS.items():

@@ -2,112 +2,94 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
 from ..errors import ConfigError
-from .schema import ROBOT_SOURCES, Config
-from .validation import config_from_dict
+from .reading import describe_yaml_error, parse_yaml, read_yaml_file, short_repr, yaml_load
+from .schema import COMMAND_LINE, ROBOT_SOURCES, Config
+from .validation import config_from_dict, resolve_paths
 
 __all__ = ["yaml_load", "parse_yaml", "load_config", "parse_overrides", "apply_overrides"]
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e5`` and ``1.0e5`` as floats, as YAML 1.2 does (1.1 wants ``1.0e+5``)."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-                   |[-+]?\.(?:inf|Inf|INF)
-                   |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
-
-
-def yaml_load(text: str):
-    """Parse YAML text with fps-qp's loader."""
-    return yaml.load(text, Loader=_Loader)
-
-
-def parse_yaml(text: str, file: str | Path | None) -> Any:
-    """:func:`yaml_load`, a syntax error raised as a :class:`ConfigError` with its line and column."""
-    try:
-        return yaml_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise ConfigError("", f"YAML syntax error at {where}{problem}", file) from err
-
-
-def load_config(path: str | Path, overrides: Mapping[str, Any] | list[str] | None = None) -> Config:
+def load_config(path: str | Path, overrides: Mapping[str, Any] | list[str] | None = None, *,
+                command_line: tuple[str, ...] | list[str] = ()) -> Config:
     """Read, override and validate a YAML config.
 
     Args:
-        path: The YAML file.
-        overrides: ``["controller.solver=osqp", ...]`` (values parsed as YAML) or a dict
-            of dotted keys.
+        path: The YAML file (read by :func:`~fps_qp.config.reading.read_yaml_file`: size,
+            nesting and aliases capped, duplicate keys refused).
+        overrides: ``["controller.solver=osqp", ...]``: the command line's ``--set`` items
+            (values parsed as YAML, a relative ``robot.urdf`` taken from the working
+            directory, errors naming the command line); or a dict of dotted keys, taken as
+            if written in the file.
+        command_line: Keys of a dict ``overrides`` that came from the command line (a
+            harness merging a spec's overrides with ``--set``): errors about them name it.
 
     Raises:
         ConfigError: The file is missing or malformed, or a value is invalid; the message
-            names the key and the file.
+            names the key and the file (or the command line, for a ``--set`` value).
     """
     path = Path(path)
-    if path.is_dir():
-        raise ConfigError("", "is a directory, not a config file", path)
-    if not path.is_file():
-        raise ConfigError("", "config file not found", path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError("", f"is not UTF-8 text (byte 0x{err.object[err.start]:02X} at offset {err.start})",
-                          path) from err
-    except OSError as err:
-        raise ConfigError("", f"cannot be read ({err.strerror or err})", path) from err
-    data = parse_yaml(text, path)
+    data = read_yaml_file(path, "config file")
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError("", f"the top level must be a mapping of sections, got {type(data).__name__}", path)
-    if overrides:
-        apply_overrides(data, overrides, path)
-    return config_from_dict(data, path)
+    from_list = apply_overrides(data, overrides, path) if overrides else []
+    return config_from_dict(data, path, command_line=(*command_line, *from_list))
 
 
-def parse_overrides(items: list[str]) -> dict[str, Any]:
-    """``["a.b=1", "c=[1, 2]"]`` -> ``{"a.b": 1, "c": [1, 2]}``, values parsed as YAML."""
+def parse_overrides(items: list[str], base: str | Path | None = None) -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` -> ``{"a.b": 1, "c": [1, 2]}``: the command line's ``--set``.
+
+    Values are parsed as YAML (with the loader's caps); a ``robot.urdf`` path is resolved
+    against ``base`` (default: the working directory), as a path typed on a command line is.
+
+    Raises:
+        ConfigError: An item is not ``dotted.key=value``, a value is not YAML, or a URDF
+            path names no file; the message names the command line.
+    """
+    base = Path.cwd() if base is None else Path(base)
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise ConfigError(key or item, f"--set needs dotted.key=value, got {item!r}")
+            raise ConfigError("", f"--set needs dotted.key=value, got {short_repr(item)}", COMMAND_LINE)
         if any(not part.strip() for part in key.split(".")):
-            raise ConfigError(key, f"--set needs a dotted key without empty parts, got {key!r}")
+            raise ConfigError(key, f"--set needs a dotted key without empty parts, got {short_repr(key)}", COMMAND_LINE)
         try:
-            out[key] = yaml_load(value)
+            parsed = yaml_load(value)
         except yaml.YAMLError as err:
-            raise ConfigError(key, f"value {value!r} is not valid YAML") from err
+            raise ConfigError(key, f"value {short_repr(value)}: {describe_yaml_error(err)}", COMMAND_LINE) from err
+        out[key] = resolve_paths(key, parsed, base, COMMAND_LINE)
     return out
 
 
-def apply_overrides(data: dict, overrides: Mapping[str, Any] | list[str], file: str | Path | None) -> None:
+def apply_overrides(data: dict, overrides: Mapping[str, Any] | list[str] | None,
+                    file: str | Path | None) -> list[str]:
     """Set dotted keys in plain config data, in place.
 
     Args:
         data: The config as read from YAML; missing sections are created.
-        overrides: ``["a.b=1", ...]`` (see :func:`parse_overrides`) or ``{"a.b": 1, ...}``.
-        file: Named in errors.
+        overrides: ``["a.b=1", ...]`` (the command line's, see :func:`parse_overrides`) or
+            ``{"a.b": 1, ...}`` (as if written in ``file``).
+        file: Named in errors about a dict's keys.
+
+    Returns:
+        The keys set from the command line (the list form's), for
+        :attr:`Config.command_line <fps_qp.config.schema.Config.command_line>`.
 
     Raises:
         ConfigError: A value does not parse, or a key goes inside a value that is not a section.
     """
-    overrides = parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides)
+    from_command_line = isinstance(overrides, list)
+    overrides = parse_overrides(overrides) if from_command_line else dict(overrides or {})
+    where = COMMAND_LINE if from_command_line else file
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         node = data
@@ -116,7 +98,7 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | list[str], file: 
             if child is None:
                 child = node[part] = {}
             if not isinstance(child, dict):
-                raise ConfigError(".".join(parts[:depth + 1]), "is not a section; cannot set a key inside it", file)
+                raise ConfigError(".".join(parts[:depth + 1]), "is not a section; cannot set a key inside it", where)
             node = child
         node[parts[-1]] = value
         # Naming one robot source replaces the other, so `--set robot.urdf=...` just works.
@@ -124,3 +106,4 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | list[str], file: 
             for other in ROBOT_SOURCES:
                 if other != parts[1]:
                     data["robot"].pop(other, None)
+    return list(overrides) if from_command_line else []

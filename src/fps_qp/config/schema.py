@@ -12,36 +12,45 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from ..limits.dampers import DAMPER_FORMS
 from ..methods.registry import method_names
 from ..methods.solvers import CLOSED_FORM
 from ..planning.settings import ALGORITHMS, PlannerSettings
 from ..scene import SHAPES
 from ..scheduling.fps import DIRECTIONS, FUNCTIONS, FpsSettings
 from ..task_space import TASKS
+from ..urdf import MAX_JOINTS
 
 __all__ = [
     "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",
     "ControllerConfig", "WeightsConfig", "GradientConfig", "SECTIONS", "FOREIGN_META",
     "MAX_LINKS", "FPS_TASKS", "MAX_LENGTH_M", "ROBOT_SOURCES", "COLLISION_MODELS",
-    "TASK_CHOICES", "config_to_dict",
+    "TASK_CHOICES", "MAX_ITEMS", "COMMAND_LINE", "config_to_dict", "set_by",
 ]
 
-MAX_LINKS = 100
-"""Upper bound of ``robot.planar_chain.links`` (and of a URDF's joints): building the model
-grows much faster than linearly in the joint count (300 links take ~2 GB)."""
+MAX_LINKS = MAX_JOINTS
+"""Upper bound of ``robot.planar_chain.links`` (and of a URDF's movable joints,
+:data:`fps_qp.urdf.MAX_JOINTS`): building the model grows much faster than linearly in the
+joint count (300 links take ~2 GB)."""
 FPS_TASKS = ("primary", "obstacle", "joint_limit", "damping")
 MAX_LENGTH_M = 1e3
 """Largest magnitude a length key (unit m) accepts: a bound on nonsense, far above any arm,
 that keeps squares and grids of lengths finite."""
+MAX_ITEMS = 1000
+"""Longest list a key accepts (``scene.obstacles`` included): a bound on nonsense that keeps
+the planner's field and the loop's obstacle pairs affordable."""
+COMMAND_LINE = "command line (--set)"
+"""Where an error says a value came from when it was set with ``--set``."""
 
 
 def _meta(doc: str, unit: str = "", lo: float | None = None, hi: float | None = None,
           lo_open: bool = False, choices: tuple | Callable[[], list[str]] | None = None,
-          length: int | None = None) -> dict:
-    """A key's documentation and checks: unit, range (``lo_open``: ``lo`` excluded), choices (a tuple,
-    or a function that lists them when the key is checked), length."""
+          length: int | None = None, scalar: bool = False) -> dict:
+    """A key's documentation and checks: unit, range (``lo_open``: ``lo`` excluded; for a list,
+    of each value), choices (a tuple, or a function that lists them when the key is checked),
+    length; ``scalar``: a list key that also takes one value (for all)."""
     return {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open,
-            "choices": choices, "length": length}
+            "choices": choices, "length": length, "scalar": scalar}
 
 
 def _f(default: Any, *args: Any, **kw: Any) -> Any:
@@ -71,7 +80,8 @@ class RobotConfig:
     initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default all zeros (clipped into the limits)", "deg")
     end_effector: str | None = _f(None, "end-effector frame name; default tip (planar_chain, urdf) or the arm's tool frame (example_robot_data)")
     locked_joints: dict[str, float] | None = _f(None, "values of the joints off the chain to the end-effector, in their URDF units (rad or m); default Pinocchio's neutral")
-    link_radii: tuple[float, ...] | None = _f(None, "capsule radius of each link, or one value for all; default 0 (the segment, the paper's model)", "m")
+    link_radii: tuple[float, ...] | None = _f(None, "capsule radius of each link, or one value for all; default 0 (the segment, the paper's model)", "m",
+                                               lo=0, scalar=True)
     collision: str = _f("capsules", "link-obstacle distances: capsules around the links, or urdf (the URDF's collision geometry, exact, through coal)",
                         choices=COLLISION_MODELS)
 
@@ -111,7 +121,10 @@ class ControllerConfig:
     hard_joint_limits: bool = _f(False, "QP only: box bounds keep every joint inside its limits")
     max_joint_speed: float | None = _f(None, "QP only: joint speed bound (AX-12: about 6)", "rad/s", lo=0, lo_open=True)
     obstacle_dampers: bool = _f(False, "QP only: velocity-damper inequalities keep clearance >= safety_distance")
-    damper_gain: float = _f(0.5, "xi of the velocity damper", lo=0, hi=1, lo_open=True)
+    damper_gain: float = _f(0.5, "xi of the step damper form: the fraction of the margin c - d_s one step of controller.dt may close (rate damper_gain / dt)", lo=0, hi=1, lo_open=True)
+    damper_form: str = _f("step", "velocity-damper rows J qdot <= rate (c - d_s): step (rate damper_gain / dt, a one-step barrier) or neo (Faverjon-Tournassoud / NEO: rate damper_speed / (damper_influence - safety_distance), independent of dt)",
+                          choices=DAMPER_FORMS)
+    damper_speed: float = _f(1.0, "xi of the neo damper form: the approach speed allowed where a pair enters damper_influence, slowing linearly to 0 at safety_distance", "m/s", lo=0, lo_open=True)
     safety_distance: float = _f(0.002, "d_s of the velocity damper, from the obstacle surface", "m", lo=0)
     damper_influence: float = _f(0.03, "a pair gets a damper row below this clearance", "m", lo=0, lo_open=True)
     self_collision: bool = _f(True, "fail when two non-adjacent links cross")
@@ -123,7 +136,8 @@ class WeightsConfig:
     obstacle: float = _f(2.0e7, "Wc of the obstacle task (paper: 20 per mm^2)", "1/m^2", lo=0)
     joint_limit: float = _f(50.0, "W_W, peak of the joint-limit weight Eq. (10)", "1/rad^2", lo=0)
     damping: float = _f(50.0, "Ws, singularity damping Eq. (8)", "1/rad^2", lo=0)
-    task_axes: tuple[float, ...] | None = _f(None, "per-axis factors of W, one per task row (x, y[, z][, rx, ry, rz]); default all 1")
+    task_axes: tuple[float, ...] | None = _f(None, "per-axis factors of W, one per task row (x, y[, z][, rx, ry, rz]), each >= 0; default 1 for the position rows and, for a pose task, (tolerance / orientation_tolerance)^2 m^2/rad^2 for the rotation rows, so that an error at the position tolerance and one at the orientation tolerance cost the same (5 mm ~ 2 deg: 1 mm ~ 0.4 deg)",
+                                              lo=0)
     joint_limit_margin_deg: float = _f(10.0, "rho of Eq. (10): width of the ramp inside each limit", "deg",
                                        lo=0, lo_open=True)
 
@@ -144,6 +158,8 @@ class Config:
 
     Attributes:
         source: The file it came from ("" when built in code); relative paths resolve against it.
+        command_line: The dotted keys set on the command line (``--set``), which errors
+            attribute to the command line (:meth:`origin`); not part of the config's value.
     """
 
     robot: RobotConfig = field(default_factory=lambda: RobotConfig(planar_chain=PlanarChainConfig()))
@@ -154,20 +170,26 @@ class Config:
     fps: FpsSettings = field(default_factory=FpsSettings)
     gradient: GradientConfig = field(default_factory=GradientConfig)
     source: str = ""
+    command_line: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def name(self) -> str:
         return Path(self.source).stem if self.source else "run"
 
+    def origin(self, key: str) -> str | None:
+        """Where the value of dotted ``key`` came from, for an error message:
+        :data:`COMMAND_LINE` for a key set with ``--set``, else the config file (None in code)."""
+        return COMMAND_LINE if set_by(key, self.command_line) else (self.source or None)
+
     def replace(self, overrides: Mapping[str, Any] | list[str]) -> "Config":
-        """A copy with dotted-key overrides applied and validated again."""
+        """A copy with dotted-key overrides (a list: ``--set`` items) applied and validated again."""
         # The loaders build Configs, so they are imported when used, not by the schema.
         from .loading import apply_overrides
         from .validation import config_from_dict
 
         data = config_to_dict(self)
-        apply_overrides(data, overrides, self.source or None)
-        return config_from_dict(data, self.source or None)
+        command_line = apply_overrides(data, overrides, self.source or None)
+        return config_from_dict(data, self.source or None, command_line=(*self.command_line, *command_line))
 
 
 SECTIONS = {"robot": RobotConfig, "scene": SceneConfig, "planner": PlannerSettings,
@@ -213,9 +235,15 @@ def config_to_dict(config: Config) -> dict:
         return obj
     data = plain(config)
     data.pop("source", None)
+    data.pop("command_line", None)
     if data["robot"]["planar_chain"] is None:
         data["robot"].pop("planar_chain")
     for key in ("urdf", "example_robot_data"):
         if data["robot"][key] is None:
             data["robot"].pop(key)
     return data
+
+
+def set_by(key: str, keys: tuple[str, ...] | list[str]) -> bool:
+    """True when dotted ``key`` (``scene.obstacles[0].radius``) is one of ``keys`` or inside one."""
+    return any(key == k or key.startswith((k + ".", k + "[")) for k in keys)

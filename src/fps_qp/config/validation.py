@@ -21,29 +21,82 @@ from ..methods.registry import get_method
 from ..methods.solvers import CLOSED_FORM, available_solvers
 from ..planning.settings import PlannerSettings
 from ..scheduling.fps import FpsSettings
-from .schema import (FOREIGN_META, FPS_TASKS, MAX_LENGTH_M, ROBOT_SOURCES, SECTIONS, Config,
-                     ControllerConfig, PlanarChainConfig, RobotConfig, SceneConfig)
+from .reading import short_repr
+from .schema import (COMMAND_LINE, FOREIGN_META, FPS_TASKS, MAX_ITEMS, MAX_LENGTH_M, ROBOT_SOURCES,
+                     SECTIONS, Config, ControllerConfig, PlanarChainConfig, RobotConfig, SceneConfig,
+                     set_by)
 
-__all__ = ["config_from_dict"]
+__all__ = ["config_from_dict", "resolve_urdf", "resolve_paths"]
 
 
-def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None) -> Config:
+def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None, *,
+                     command_line: tuple[str, ...] | list[str] = ()) -> Config:
     """Validate a plain mapping (as read from YAML) into a :class:`Config`.
+
+    Args:
+        data: The sections, as read from YAML (call this, not :func:`fps_qp.run`, on a dict).
+        file: The file it came from: named in errors, and relative paths resolve against
+            it (against the working directory when None).
+        command_line: Dotted keys set with ``--set``: an error about one of them names
+            the command line instead of ``file``.
 
     Raises:
         ConfigError: Naming the first offending key.
     """
-    sections = _check_keys(data, SECTIONS, "", file)
-    built = {name: _build(cls, sections.get(name), name, file) for name, cls in SECTIONS.items()}
-    built["robot"] = _robot_source(built["robot"], sections.get("robot") or {}, file)
-    _check_controller(built["controller"], file)
-    _check_geometry(built["robot"], built["scene"], file)
-    return Config(**built, source=str(file) if file else "")
+    try:
+        sections = _check_keys(data, SECTIONS, "", file)
+        built = {name: _build(cls, sections.get(name), name, file) for name, cls in SECTIONS.items()}
+        built["robot"] = _robot_source(built["robot"], sections.get("robot") or {}, file)
+        _check_controller(built["controller"], file)
+        _check_geometry(built["scene"], file)
+    except ConfigError as err:
+        if err.key and set_by(err.key, tuple(command_line)):
+            raise ConfigError(err.key, err.why, COMMAND_LINE) from err
+        raise
+    return Config(**built, source=str(file) if file else "", command_line=tuple(command_line))
+
+
+def resolve_urdf(value: str, base: Path, key: str, file: str | Path | None) -> str:
+    """The absolute path of a ``robot.urdf`` value: relative to ``base`` (the directory of
+    the file that gave it, or the working directory for ``--set``), or, for a bare file name
+    found nowhere else, a URDF bundled with fps-qp (``planar_5link.urdf``).
+
+    Raises:
+        ConfigError: No such file (a missing path never falls back to a bundled URDF).
+    """
+    path = Path(value)
+    candidate = path if path.is_absolute() else Path(base) / path
+    try:
+        if candidate.is_file():
+            return str(candidate)
+        directory = candidate.is_dir()
+    except (OSError, ValueError):   # a name too long, or unrepresentable
+        directory = False
+    if path.name == value:
+        from ..robot import bundled_urdf
+
+        bundled = bundled_urdf(value)
+        if bundled is not None:
+            return str(bundled)
+    if directory:
+        raise ConfigError(key, f"{short_repr(value)} is a directory, not a URDF file", file)
+    raise ConfigError(key, f"URDF file not found: {short_repr(value)} (looked for {short_repr(str(candidate), 300)}; "
+                      "a path resolves against the file that gives it, or the working directory for --set)", file)
+
+
+def resolve_paths(key: str, value: Any, base: Path, file: str | Path | None) -> Any:
+    """An override's value with the URDF path it holds (``robot.urdf``, or ``urdf`` in a
+    ``robot`` mapping) resolved by :func:`resolve_urdf` against ``base``."""
+    if key == "robot.urdf" and isinstance(value, str):
+        return resolve_urdf(value, base, key, file)
+    if key == "robot" and isinstance(value, Mapping) and isinstance(value.get("urdf"), str):
+        return {**value, "urdf": resolve_urdf(value["urdf"], base, "robot.urdf", file)}
+    return value
 
 
 def _robot_source(robot: RobotConfig, given_keys: Mapping[str, Any], file) -> RobotConfig:
     """Exactly one robot source; ``planar_chain: {}`` is the default chain; a URDF path
-    relative to the config file made absolute (when the file is there)."""
+    made absolute (:func:`resolve_urdf`, relative to the config file)."""
     has_chain = robot.planar_chain is not None or "planar_chain" in given_keys
     given = [has_chain, robot.urdf is not None, robot.example_robot_data is not None]
     if sum(given) != 1:
@@ -52,11 +105,9 @@ def _robot_source(robot: RobotConfig, given_keys: Mapping[str, Any], file) -> Ro
                           file)
     if has_chain and robot.planar_chain is None:
         robot = dataclasses.replace(robot, planar_chain=PlanarChainConfig())
-    if robot.urdf is not None and file is not None:
-        base = Path(file).resolve().parent
-        resolved = (base / robot.urdf)
-        if resolved.is_file():
-            robot = dataclasses.replace(robot, urdf=str(resolved))
+    if robot.urdf is not None:
+        base = Path(file).resolve().parent if file is not None else Path.cwd()
+        robot = dataclasses.replace(robot, urdf=resolve_urdf(robot.urdf, base, "robot.urdf", file))
     return robot
 
 
@@ -64,7 +115,7 @@ def _check_controller(controller: ControllerConfig, file) -> None:
     """The solver is installed; hard constraints only where a QP can enforce them."""
     if controller.solver != CLOSED_FORM and controller.solver not in available_solvers():
         raise ConfigError("controller.solver",
-                          f"unknown or uninstalled QP solver {controller.solver!r}; use {CLOSED_FORM!r} or one of: "
+                          f"unknown or uninstalled QP solver {short_repr(controller.solver)}; use {CLOSED_FORM!r} or one of: "
                           + ", ".join(available_solvers()), file)
     hard = [k for k in ("hard_joint_limits", "obstacle_dampers") if getattr(controller, k)]
     if controller.max_joint_speed is not None:
@@ -76,9 +127,8 @@ def _check_controller(controller: ControllerConfig, file) -> None:
                           "cannot enforce inequalities", file)
 
 
-def _check_geometry(robot: RobotConfig, scene: SceneConfig, file) -> None:
-    """Shapes of the scene and of the links: obstacle centres and goal of 2 or 3 values,
-    link radii >= 0, a unit goal quaternion."""
+def _check_geometry(scene: SceneConfig, file) -> None:
+    """Shapes of the scene: obstacle centres and goal of 2 or 3 values, a unit goal quaternion."""
     for i, obstacle in enumerate(scene.obstacles):
         if not all(math.isfinite(v) for v in obstacle.center):
             raise ConfigError(f"scene.obstacles[{i}].center", "must be finite", file)
@@ -89,9 +139,6 @@ def _check_geometry(robot: RobotConfig, scene: SceneConfig, file) -> None:
                               f"{len(obstacle.center)}", file)
     if len(scene.goal) not in (2, 3):
         raise ConfigError("scene.goal", f"must have 2 values (x, y) or 3 (x, y, z), got {len(scene.goal)}", file)
-    radii = robot.link_radii
-    if radii is not None and any(not (r >= 0) for r in radii):
-        raise ConfigError("robot.link_radii", f"must be >= 0, got {list(radii)}", file)
     quat = scene.goal_orientation
     norm = math.hypot(*quat) if quat is not None else 1.0
     if not math.isclose(norm, 1.0, abs_tol=1e-3):
@@ -103,12 +150,12 @@ def _check_keys(data: Any, allowed: Mapping[str, Any] | list[str], prefix: str, 
     if data is None:
         return {}
     if not isinstance(data, Mapping):
-        raise ConfigError(prefix or "", f"must be a mapping, got {type(data).__name__} {data!r}", file)
+        raise ConfigError(prefix or "", f"must be a mapping, got {type(data).__name__} {short_repr(data)}", file)
     names = list(allowed)
     for key in data:
         if key not in names:
-            hint = difflib.get_close_matches(str(key), names, n=1)
-            dotted = f"{prefix}.{key}" if prefix else str(key)
+            hint = difflib.get_close_matches(str(key)[:100], names, n=1)
+            dotted = f"{prefix}.{_key_text(key)}" if prefix else _key_text(key)
             why = "unknown key" + (f"; did you mean {hint[0]!r}?" if hint else f"; valid keys: {', '.join(names)}")
             if isinstance(key, str) and ":" in key:
                 why += " (YAML needs a space after the colon of 'key: value')"
@@ -127,7 +174,7 @@ def _cross_checks(cls: type, obj: Any, prefix: str, file) -> None:
         for i, name in enumerate(obj.tasks):
             if name not in FPS_TASKS:
                 hint = difflib.get_close_matches(str(name), FPS_TASKS, n=1)
-                raise ConfigError(f"{prefix}.tasks[{i}]", f"must be one of {', '.join(FPS_TASKS)}, got {name!r}"
+                raise ConfigError(f"{prefix}.tasks[{i}]", f"must be one of {', '.join(FPS_TASKS)}, got {short_repr(name)}"
                                   + (f" (did you mean {hint[0]!r}?)" if hint else ""), file)
     elif cls is PlannerSettings:
         if obj.max_reach is not None and obj.max_reach <= obj.min_reach:
@@ -181,6 +228,7 @@ def _build(cls: type, data: Any, prefix: str, file) -> Any:
 
 
 def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
+    """``value`` checked against its field's type ``hint`` and ``meta`` (:func:`~.schema._meta`)."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
@@ -192,60 +240,88 @@ def _coerce(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
         return _build(hint, value, key, file)
     if origin is dict:
         if not isinstance(value, Mapping):
-            raise ConfigError(key, f"must be a mapping of name: value, got {type(value).__name__} {value!r}", file)
+            raise ConfigError(key, f"must be a mapping of name: value, got {type(value).__name__} "
+                              f"{short_repr(value)}", file)
+        _check_count(len(value), key, file)
         out = {}
         for name, v in value.items():
             if not isinstance(name, str):
-                raise ConfigError(key, f"keys must be joint names, got {name!r}", file)
-            out[name] = _coerce(v, args[1], {}, f"{key}.{name}", file)
+                raise ConfigError(key, f"keys must be joint names, got {short_repr(name)}", file)
+            out[name] = _coerce(v, args[1], {}, f"{key}.{_key_text(name)}", file)
         return out
     if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(key, f"must be a list, got {type(value).__name__} {value!r}", file)
-        inner = args[0]
-        if len(args) > 1 and args[1] is not Ellipsis:
-            if len(value) != len(args):
-                raise ConfigError(key, f"must have {len(args)} values, got {len(value)}", file)
-            return tuple(_coerce(v, a, {"unit": meta.get("unit")}, f"{key}[{i}]", file)
-                         for i, (v, a) in enumerate(zip(value, args)))
-        length = meta.get("length")
-        if length is not None and len(value) != length:
-            raise ConfigError(key, f"must have {length} values, got {len(value)}", file)
-        return tuple(_coerce(v, inner, {"unit": meta.get("unit")}, f"{key}[{i}]", file) for i, v in enumerate(value))
+        return _coerce_list(value, args, meta, key, file)
+    return _coerce_scalar(value, hint, meta, key, file)
+
+
+def _coerce_list(value: Any, args: tuple, meta: Mapping, key: str, file) -> tuple:
+    """A list key: its length (``meta["length"]``, at most :data:`MAX_ITEMS`), each value
+    checked with the key's unit and range; one number for all where ``meta["scalar"]``."""
+    if meta.get("scalar") and isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(key, f"must be a list, got {type(value).__name__} {short_repr(value)}", file)
+    _check_count(len(value), key, file)
+    each = {k: meta.get(k) for k in ("unit", "lo", "hi", "lo_open")}
+    if len(args) > 1 and args[1] is not Ellipsis:
+        if len(value) != len(args):
+            raise ConfigError(key, f"must have {len(args)} values, got {len(value)}", file)
+        return tuple(_coerce(v, a, each, f"{key}[{i}]", file) for i, (v, a) in enumerate(zip(value, args)))
+    length = meta.get("length")
+    if length is not None and len(value) != length:
+        raise ConfigError(key, f"must have {length} values, got {len(value)}", file)
+    return tuple(_coerce(v, args[0], each, f"{key}[{i}]", file) for i, v in enumerate(value))
+
+
+def _coerce_scalar(value: Any, hint: Any, meta: Mapping, key: str, file) -> Any:
+    """A bool, int, float or str key: its type, range, finiteness, length bound or choices."""
     if hint is bool:
         if not isinstance(value, bool):
-            raise ConfigError(key, f"must be true or false, got {value!r}", file)
+            raise ConfigError(key, f"must be true or false, got {short_repr(value)}", file)
         return value
     if hint is int:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            else:
-                raise ConfigError(key, f"must be an integer, got {value!r}", file)
+            raise ConfigError(key, f"must be an integer, got {short_repr(value)}", file)
+        if value.bit_length() > 63:
+            raise ConfigError(key, f"must be an integer within +/-2^63, got {short_repr(value)}", file)
         _check_range(value, meta, key, file)
         return value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(key, f"must be a number, got {value!r}", file)
-        value = float(value)
+            raise ConfigError(key, f"must be a number, got {short_repr(value)}", file)
+        value = float(value) if not isinstance(value, int) or value.bit_length() <= 1000 else math.inf
         if not math.isfinite(value):
-            raise ConfigError(key, f"must be finite, got {value!r}", file)
+            raise ConfigError(key, f"must be finite, got {short_repr(value)}", file)
         if meta.get("unit") == "m" and abs(value) > MAX_LENGTH_M:
             raise ConfigError(key, f"must be a length within +/-{MAX_LENGTH_M:g} m, got {value:g}", file)
         _check_range(value, meta, key, file)
         return value
     if hint is str:
         if not isinstance(value, str):
-            raise ConfigError(key, f"must be a string, got {value!r}", file)
+            raise ConfigError(key, f"must be a string, got {short_repr(value)}", file)
         choices = meta.get("choices")
         if callable(choices):   # a registry, read when the key is checked
             choices = tuple(choices())
         if choices and value not in choices:
-            hint_ = difflib.get_close_matches(value, choices, n=1)
-            raise ConfigError(key, f"must be one of {', '.join(choices)}, got {value!r}"
+            hint_ = difflib.get_close_matches(value[:100], choices, n=1)
+            raise ConfigError(key, f"must be one of {', '.join(choices)}, got {short_repr(value)}"
                               + (f" (did you mean {hint_[0]!r}?)" if hint_ else ""), file)
         return value
     return value
+
+
+def _check_count(count: int, key: str, file) -> None:
+    if count > MAX_ITEMS:
+        what = "obstacles" if key == "scene.obstacles" else "values"
+        raise ConfigError(key, f"takes at most {MAX_ITEMS:,} {what}, got {count:,}", file)
+
+
+def _key_text(key: Any) -> str:
+    """A key as it appears in a dotted name, at most 60 characters."""
+    text = key if isinstance(key, str) else short_repr(key)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _check_range(value: float, meta: Mapping, key: str, file) -> None:

@@ -11,21 +11,25 @@ __all__ = ["add_subcommands"]
 def _cmd_compare(args: argparse.Namespace) -> int:
     from ..config import parse_overrides
     from ..errors import ConfigError
+    from ..results import check_output_dir, named_folder
     from .compare import compare, make_executor
-    from .spec import load_spec
+    from .spec import MAX_JOBS, MAX_REPEATS, load_spec
 
     spec = load_spec(args.spec)
-    if args.jobs is not None and args.jobs < 1:
-        raise ConfigError("--jobs", f"must be >= 1, got {args.jobs}")
-    if args.repeats is not None and args.repeats < 1:
-        raise ConfigError("--repeats", f"must be >= 1, got {args.repeats}")
+    for option, value, most in (("--jobs", args.jobs, MAX_JOBS), ("--repeats", args.repeats, MAX_REPEATS)):
+        if value is not None and not 1 <= value <= most:
+            raise ConfigError(option, f"must be in 1..{most:,}, got {value}")
     if args.executor == "local" and args.scheduler:
         raise ConfigError("--scheduler", "only with --executor dask")
     overrides = parse_overrides(args.set or [])
+    if args.out is not None:
+        out = check_output_dir(args.out, "--out")
+    else:   # spec validation made the name one folder name
+        out = check_output_dir(named_folder("runs/compare", spec.name, f"spec {args.spec}"), "results folder")
     executor = make_executor(args.executor, args.jobs or spec.jobs, args.scheduler)
     command = _command_line(args)
     try:
-        outcome = compare(spec, args.out, cli_overrides=overrides, force=args.force, executor=executor,
+        outcome = compare(spec, out, cli_overrides=overrides, force=args.force, executor=executor,
                           repeats=args.repeats, keep_trajectories=args.keep_trajectories or None,
                           progress=not args.quiet, command=command, charts=not args.no_charts)
     finally:

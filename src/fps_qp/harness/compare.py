@@ -9,11 +9,20 @@ Two stages: the spec's cells, then the controls of its FPS cells (their weights 
 the FPS runs). A run already in the output directory (``row.json`` or ``runs.csv``, same
 key and repeat, status reached or failed) is not run again unless ``force``; runs that
 ended in ``error`` (input the run rejected, or a bug) are.
+
+One comparison at a time per output directory: ``compare`` holds an exclusive lock
+(``fcntl.flock``) on ``OUT/.compare.lock`` while it runs, and a second one on the same
+directory stops at once with a :class:`~fps_qp.errors.FpsQpError` naming the holder. The
+kernel drops the lock when its holder dies, however it dies.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import fcntl
+import json
+import os
+import socket
 import sys
 import warnings
 from dataclasses import dataclass, field
@@ -22,15 +31,19 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..errors import FpsQpError
 from .executors import DaskExecutor, Executor, LocalExecutor, default_jobs
 from .machine import machine_info, versions
 from .plan import Cell, RunTask, build_cells, control_cell, control_sources, tasks_for
-from .records import (COMPLETE, load_sessions, read_row_json, read_runs_csv, run_columns, save_sessions,
+from .records import (COMPLETE, load_sessions, write_text_atomically, read_row_json, read_runs_csv, run_columns, save_sessions,
                       write_row_json, write_runs_csv)
 from .spec import CompareSpec
 from .summary import render_summary
 
-__all__ = ["compare", "CompareOutcome", "make_executor"]
+__all__ = ["compare", "CompareOutcome", "make_executor", "LOCK_NAME"]
+
+LOCK_NAME = ".compare.lock"
+"""The lock file of a comparison in its output directory (removed when it ends)."""
 
 
 @dataclass
@@ -146,9 +159,20 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
     keep = spec.keep_trajectories if keep_trajectories is None else keep_trajectories
     cells = build_cells(spec, cli_overrides)
     out.mkdir(parents=True, exist_ok=True)
-    own_executor = executor is None
-    if executor is None:
-        executor = LocalExecutor(jobs or spec.jobs or default_jobs())
+    with _OutputLock(out, command):
+        own_executor = executor is None
+        if executor is None:
+            executor = LocalExecutor(jobs or spec.jobs or default_jobs())
+        try:
+            return _run_cells(spec, cells, out, executor, repeats, keep, force, progress, command, charts)
+        finally:
+            if own_executor:
+                executor.close()
+
+
+def _run_cells(spec: CompareSpec, cells: list[Cell], out: Path, executor: Executor, repeats: int, keep: bool,
+               force: bool, progress: bool, command: str, charts: bool) -> CompareOutcome:
+    """:func:`compare` once its output directory is locked: both stages, then the outputs."""
     session = _dt.datetime.now().strftime("%Y%m%dT%H%M%S")
     sessions = load_sessions(out)
     sessions[session] = {"machine": machine_info(), "versions": versions(), "jobs": executor.jobs,
@@ -173,13 +197,71 @@ def compare(spec: CompareSpec, out_dir: str | Path | None = None, *, jobs: int |
         executor.run([t for t in stage2 if (t.key, t.repeat) not in results], recorder.done)
     finally:
         bar.close()
-        if own_executor:
-            executor.close()
 
     rows, summary, chart_paths = _write_outputs(spec, out, _rows([*cells, *controls], results, repeats),
                                                 sessions, command, repeats, charts)
     kept = sum((t.key, t.repeat) in before for t in [*stage1, *stage2])
     return CompareOutcome(out, rows, recorder.ran, kept, summary, chart_paths)
+
+
+class _OutputLock:
+    """``OUT/.compare.lock``, held exclusively (``fcntl.flock``) while a comparison runs.
+
+    The file names its holder (pid, host, start, command) for the message a second
+    comparison gets. The holder removes it before releasing the lock; whoever locked a file
+    that was removed meanwhile opens the new one and tries again.
+    """
+
+    def __init__(self, out: Path, command: str) -> None:
+        self.path = out / LOCK_NAME
+        self.command = command
+        self._fd: int | None = None
+
+    def __enter__(self) -> "_OutputLock":
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _lock_holder(fd)
+                os.close(fd)
+                raise FpsQpError(f"{self.path.parent} is in use by another fps-qp compare ({holder}); wait "
+                                 "for it to finish, or write to another --out") from None
+            try:
+                current = os.stat(self.path).st_ino
+            except FileNotFoundError:
+                current = None
+            if current == os.fstat(fd).st_ino:
+                break
+            os.close(fd)   # its holder removed it between our open and our lock: take the new one
+        holder = {"pid": os.getpid(), "host": socket.gethostname(),
+                  "started": _dt.datetime.now().isoformat(timespec="seconds"), "command": self.command}
+        os.ftruncate(fd, 0)   # a lock file left by a holder that was killed
+        os.write(fd, json.dumps(holder).encode())
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(self._fd)
+        self._fd = None
+
+
+def _lock_holder(fd: int) -> str:
+    """The holder a lock file names, in words."""
+    try:
+        data = json.loads(os.pread(fd, 4096, 0).decode() or "{}")
+    except (OSError, ValueError, UnicodeDecodeError):
+        data = {}
+    if not isinstance(data, dict) or "pid" not in data:
+        return "holder unknown"
+    command = f", {data['command']}" if data.get("command") else ""
+    return f"pid {data['pid']} on {data.get('host', '?')}, started {data.get('started', '?')}{command}"
 
 
 @dataclass
@@ -241,7 +323,7 @@ def _write_outputs(spec: CompareSpec, out: Path, rows: list[dict[str, Any]], ses
     write_runs_csv(out / "runs.csv", columns, rows)
     rows = read_runs_csv(out / "runs.csv")   # the summary is computed from what runs.csv says
     summary = out / "summary.md"
-    summary.write_text(render_summary(spec, rows, sessions, command, repeats) + "\n")
+    write_text_atomically(summary, render_summary(spec, rows, sessions, command, repeats) + "\n")
     chart_paths: list[Path] = []
     if charts:
         from ..plots import plot_comparison

@@ -1,8 +1,11 @@
 """Where the runs execute: a local pool of processes, or a Dask distributed cluster.
 
-Every run gets its own process, killed when it outlives its deadline (the wall-time budget
-of the IK loop plus a margin for start-up and planning), so that nothing hangs and a run
-that overruns counts as a failure, as in the paper.
+Every run gets its own process, killed when it outlives its deadline (the run's wall-time
+budget, which covers planning and the IK loop, plus a margin for start-up), so that nothing
+hangs and a run that overruns counts as a failure, as in the paper. A run's process leads
+its own process group (the kill takes the group) and cannot outlive ``compare``, even one
+killed with ``kill -9``: the kernel's parent-death signal, a lifeline pipe and an alarm at
+its deadline end it (:func:`~fps_qp.harness.worker.guard_run_process`).
 
 * :class:`LocalExecutor`: at most ``jobs`` processes at once, forked from a forkserver that
   has imported fps-qp already (spawned where there is no forkserver).
@@ -17,15 +20,17 @@ import json
 import multiprocessing
 import multiprocessing.connection
 import os
+import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
 from ..errors import FpsQpError
 from .plan import RunTask
-from .worker import error_row, execute_task, killed_row, redirect_output
+from .worker import error_row, execute_task, guard_run_process, kill_group, killed_row, redirect_output
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "run_in_subprocess", "default_jobs"]
 
@@ -53,12 +58,85 @@ class Executor(Protocol):
         """Release what the executor holds."""
 
 
-def _child(task: RunTask, conn) -> None:
+def _child(task: RunTask, conn, lifeline) -> None:
+    guard_run_process(task.deadline_s, lifeline)
     try:
         redirect_output(Path(task.run_dir))
         conn.send(execute_task(task))
     finally:
         conn.close()
+
+
+@dataclass
+class _RunProcess:
+    """One run's process as the pool holds it: its result pipe, its lifeline, its clock.
+
+    The kill rule reads only :attr:`deadline` (this run's start plus its budget), never the
+    process's age, and :meth:`kill` takes the process's whole group: a worker reused for
+    several runs would restart ``started`` with each run and, killed at a run's deadline,
+    be replaced by a fresh one.
+
+    Attributes:
+        results: Receives the run's row.
+        lifeline: The only write end of the run's lifeline pipe; closing it (or dying)
+            tells the run's watchdog to kill the run (:func:`guard_run_process`).
+        started: ``time.monotonic()`` when the run was handed to the process [s].
+    """
+
+    task: RunTask
+    process: Any
+    results: Any
+    lifeline: Any
+    started: float
+
+    @classmethod
+    def start(cls, context: Any, task: RunTask) -> "_RunProcess":
+        receiver, sender = context.Pipe(duplex=False)
+        life_r, life_w = context.Pipe(duplex=False)
+        process = context.Process(target=_child, args=(task, sender, life_r), daemon=True,
+                                  name=f"fps-qp run {task.run_id}")
+        process.start()
+        sender.close()
+        life_r.close()
+        return cls(task, process, receiver, life_w, time.monotonic())
+
+    @property
+    def deadline(self) -> float:
+        """When the run is killed (``time.monotonic()`` [s])."""
+        return self.started + self.task.deadline_s
+
+    def collect(self) -> dict[str, Any]:
+        """The row of a run whose result pipe is ready (a row, or end of file if it died)."""
+        try:
+            row = self.results.recv()
+        except (EOFError, OSError):
+            self.process.join(5)
+            elapsed = time.monotonic() - self.started
+            if self.process.exitcode == -signal.SIGALRM:   # it ended itself at its deadline
+                row = killed_row(self.task, elapsed)
+            else:
+                row = error_row(f"the run's process died (exit code {self.process.exitcode})", elapsed,
+                                code="exception")
+        self.process.join(5)
+        if self.process.is_alive():   # sent its row but does not exit
+            self._kill()
+        self._close()
+        return row
+
+    def kill(self) -> dict[str, Any]:
+        """Kill the run at its deadline; its row."""
+        self._kill()
+        self._close()
+        return killed_row(self.task, time.monotonic() - self.started)
+
+    def _kill(self) -> None:
+        kill_group(self.process.pid)
+        self.process.kill()
+        self.process.join()
+
+    def _close(self) -> None:
+        self.results.close()
+        self.lifeline.close()
 
 
 class LocalExecutor:
@@ -77,44 +155,25 @@ class LocalExecutor:
 
     def run(self, tasks: list[RunTask], done: Done) -> None:
         pending = list(reversed(tasks))
-        running: dict[Any, tuple[RunTask, Any, float]] = {}   # connection -> (task, process, start)
+        running: dict[Any, _RunProcess] = {}   # result connection -> its run
         try:
             while pending or running:
                 while pending and len(running) < self.jobs:
-                    task = pending.pop()
-                    receiver, sender = self._context.Pipe(duplex=False)
-                    process = self._context.Process(target=_child, args=(task, sender), daemon=True,
-                                                    name=f"fps-qp run {task.run_id}")
-                    process.start()
-                    sender.close()
-                    running[receiver] = (task, process, time.monotonic())
+                    run = _RunProcess.start(self._context, pending.pop())
+                    running[run.results] = run
+                next_deadline = min(run.deadline for run in running.values())
+                timeout = max(0.0, next_deadline - time.monotonic())
+                for conn in multiprocessing.connection.wait(list(running), timeout=timeout):
+                    run = running.pop(conn)
+                    done(run.task, run.collect())
                 now = time.monotonic()
-                next_deadline = min(start + task.deadline_s for task, _, start in running.values())
-                ready = multiprocessing.connection.wait(list(running), timeout=max(0.0, next_deadline - now))
-                for conn in ready:
-                    task, process, start = running.pop(conn)
-                    try:
-                        row = conn.recv()
-                    except (EOFError, OSError):
-                        process.join(5)
-                        row = error_row(f"the run's process died (exit code {process.exitcode})",
-                                        time.monotonic() - start, code="exception")
-                    conn.close()
-                    process.join()
-                    done(task, row)
-                now = time.monotonic()
-                for conn, (task, process, start) in list(running.items()):
-                    if now - start >= task.deadline_s:
-                        process.kill()
-                        process.join()
-                        conn.close()
+                for conn, run in list(running.items()):
+                    if now >= run.deadline:
                         del running[conn]
-                        done(task, killed_row(task, now - start))
+                        done(run.task, run.kill())
         finally:
-            for conn, (_, process, _) in running.items():   # interrupted: leave nothing behind
-                process.kill()
-                process.join()
-                conn.close()
+            for run in running.values():   # interrupted: leave nothing behind
+                run.kill()
 
     def close(self) -> None:
         pass
@@ -124,6 +183,8 @@ def run_in_subprocess(task_data: dict[str, Any]) -> dict[str, Any]:
     """Run one task in a fresh ``python -m fps_qp.harness.worker``, killed at its deadline.
 
     What a Dask worker executes (a daemonic worker may not fork multiprocessing children).
+    The subprocess leads its own session, dies with the worker (parent-death signal) and at
+    its deadline; the whole group is killed with it.
     """
     task = RunTask.from_dict(task_data)
     # The child imports the fps_qp this worker runs (an installed one, or a checkout's src/).
@@ -131,14 +192,21 @@ def run_in_subprocess(task_data: dict[str, Any]) -> dict[str, Any]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
     start = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "fps_qp.harness.worker"], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
     try:
-        proc = subprocess.run([sys.executable, "-m", "fps_qp.harness.worker"], input=json.dumps(task_data),
-                              capture_output=True, text=True, timeout=task.deadline_s, env=env)
-    except subprocess.TimeoutExpired:
-        return killed_row(task, time.monotonic() - start)
-    lines = [line for line in proc.stdout.splitlines() if line.strip()]
+        stdout, stderr = proc.communicate(json.dumps(task_data), timeout=task.deadline_s)
+    except BaseException as err:   # the deadline, or this worker interrupted: leave nothing behind
+        kill_group(proc.pid)
+        proc.kill()
+        proc.communicate()
+        if isinstance(err, subprocess.TimeoutExpired):
+            return killed_row(task, time.monotonic() - start)
+        raise
+    lines = [line for line in stdout.splitlines() if line.strip()]
     if proc.returncode != 0 or not lines:
-        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        tail = (stderr.strip().splitlines() or ["no output"])[-1]
         return error_row(f"worker exited with code {proc.returncode}: {tail}", time.monotonic() - start,
                          code="exception")
     return json.loads(lines[-1])

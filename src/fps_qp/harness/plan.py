@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..config import Config, config_to_dict, load_config
+from ..config import COMMAND_LINE, Config, config_to_dict, load_config
 from ..errors import ConfigError
 from ..methods.registry import get_method
 from ..robot import bundled_urdf
@@ -116,9 +116,10 @@ def _cell_config(spec: CompareSpec, overrides: Mapping[str, Any], cli: Mapping[s
     merged.update(overrides)
     merged.update(cli)
     try:
-        return load_config(spec.base, merged)
+        return load_config(spec.base, merged, command_line=tuple(cli))
     except ConfigError as err:
-        raise ConfigError(err.key, f"{err.why} (in cell {title} of {spec.source.name})", spec.source) from err
+        where = err.file if err.file == COMMAND_LINE else spec.source   # a --set value names the command line
+        raise ConfigError(err.key, f"{err.why} (in cell {title} of {spec.source.name})", where) from err
 
 
 def _excluded(spec: CompareSpec, labels: Mapping[str, str]) -> bool:

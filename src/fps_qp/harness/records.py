@@ -10,6 +10,7 @@ invocation: when, on what machine, with how many runs at once.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from pathlib import Path
@@ -41,15 +42,25 @@ def _text(value: Any) -> str:
     return str(value)
 
 
+def write_text_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file renamed into place: a reader (or a
+    full disk) never leaves a half-written file in place of a whole one."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def write_runs_csv(path: Path, columns: list[str], rows: list[Mapping[str, Any]]) -> None:
-    """Write ``runs.csv`` (atomically: a half-written file never replaces a whole one)."""
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow([_text(row.get(c)) for c in columns])
-    tmp.replace(path)
+    """Write ``runs.csv`` (atomically)."""
+    out = io.StringIO(newline="")
+    writer = csv.writer(out)
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_text(row.get(c)) for c in columns])
+    write_text_atomically(path, out.getvalue())
 
 
 def _parse(key: str, text: str) -> Any:
@@ -70,7 +81,7 @@ def read_runs_csv(path: Path) -> list[dict[str, Any]]:
 
 def write_row_json(run_dir: Path, row: Mapping[str, Any]) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "row.json").write_text(json.dumps(dict(row), indent=1) + "\n")
+    write_text_atomically(run_dir / "row.json", json.dumps(dict(row), indent=1) + "\n")
 
 
 def read_row_json(run_dir: Path) -> dict[str, Any] | None:
@@ -88,4 +99,4 @@ def load_sessions(out_dir: Path) -> dict[str, Any]:
 
 
 def save_sessions(out_dir: Path, sessions: Mapping[str, Any]) -> None:
-    (out_dir / "sessions.json").write_text(json.dumps(dict(sessions), indent=1) + "\n")
+    write_text_atomically(out_dir / "sessions.json", json.dumps(dict(sessions), indent=1) + "\n")

@@ -42,14 +42,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..config import parse_yaml
+from ..config import MAX_ITEMS, read_yaml_file, short_repr
 from ..errors import ConfigError
 from ..methods.solvers import available_solvers
+from ..results import is_folder_name
 from .spec_values import (as_bool, as_choice, as_int, as_list, as_number, as_string, check_known,
                           check_override_key, label_of, overrides_of, resolve_path)
 
 __all__ = ["AxisValue", "Axis", "ControlSpec", "TableSpec", "ReferenceSpec", "CompareSpec",
-           "load_spec", "spec_from_dict", "check_override_key", "METRICS", "Metric", "RESERVED_COLUMNS"]
+           "load_spec", "spec_from_dict", "check_override_key", "METRICS", "Metric", "RESERVED_COLUMNS",
+           "MAX_CELLS", "MAX_REPEATS", "MAX_JOBS"]
+
+MAX_CELLS = 10_000
+"""Most cells (combinations of axis values) a spec may sweep."""
+MAX_REPEATS = 1000
+"""Most repeats of a cell."""
+MAX_JOBS = 1024
+"""Most runs at once."""
 
 
 @dataclass(frozen=True)
@@ -219,10 +228,7 @@ def load_spec(path: str | Path) -> CompareSpec:
         ConfigError: The file is missing or malformed, or a key or value is invalid; the
             message names the key and the file.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError("", "spec file not found", path)
-    return spec_from_dict(parse_yaml(path.read_text(), path), path)
+    return spec_from_dict(read_yaml_file(path, "spec file"), path)
 
 
 def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
@@ -236,31 +242,38 @@ def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
     base = as_string(data["base"], "base", path)
     base_path = (path.parent / base).resolve()
     if not base_path.is_file():
-        raise ConfigError("base", f"config file {base!r} not found (looked for {base_path})", path)
+        raise ConfigError("base", f"config file {short_repr(base)} not found (looked for {short_repr(str(base_path))})", path)
     if "axes" not in data:
         raise ConfigError("axes", "missing: give at least one axis to sweep", path)
     axes = _axes(data["axes"], path)
+    cells = math.prod(len(a.values) for a in axes)
+    if cells > MAX_CELLS:
+        raise ConfigError("axes", f"sweep {cells:,} cells (combinations of their values); at most {MAX_CELLS:,}", path)
     names = [a.name for a in axes]
     overrides = overrides_of(data.get("set") or {}, "set", path)
+    name = as_string(data.get("name", path.stem), "name", path)
+    if not is_folder_name(name):
+        raise ConfigError("name", f"{short_repr(name)} is not a folder name (the results go to "
+                          "runs/compare/<name> unless --out says otherwise): no '/', not '.' or '..'", path)
     spec = CompareSpec(
-        name=as_string(data.get("name", path.stem), "name", path),
+        name=name,
         source=path,
         base=base_path,
         axes=axes,
         overrides=overrides,
         description=as_string(data.get("description", ""), "description", path),
         notes=as_string(data.get("notes", ""), "notes", path),
-        repeats=as_int(data.get("repeats", 1), "repeats", path, lo=1),
-        jobs=None if data.get("jobs") is None else as_int(data["jobs"], "jobs", path, lo=1),
+        repeats=as_int(data.get("repeats", 1), "repeats", path, lo=1, hi=MAX_REPEATS),
+        jobs=None if data.get("jobs") is None else as_int(data["jobs"], "jobs", path, lo=1, hi=MAX_JOBS),
         budget_s=None if data.get("budget_s") is None else as_number(data["budget_s"], "budget_s", path, positive=True),
         kill_margin_s=as_number(data.get("kill_margin_s", 30.0), "kill_margin_s", path),
         keep_trajectories=as_bool(data.get("keep_trajectories", False), "keep_trajectories", path),
         exclude=tuple(_selection(item, f"exclude[{i}]", axes, path)
-                      for i, item in enumerate(as_list(data.get("exclude") or [], "exclude", path))),
+                      for i, item in enumerate(as_list(data.get("exclude") or [], "exclude", path, MAX_ITEMS))),
         controls=tuple(_control(item, i, axes, path)
-                       for i, item in enumerate(as_list(data.get("controls") or [], "controls", path))),
+                       for i, item in enumerate(as_list(data.get("controls") or [], "controls", path, MAX_ITEMS))),
         tables=tuple(_table(item, i, axes, path)
-                     for i, item in enumerate(as_list(data.get("tables") or [], "tables", path))),
+                     for i, item in enumerate(as_list(data.get("tables") or [], "tables", path, MAX_ITEMS))),
         reference=_reference(data.get("reference"), axes, path),
         spread=as_choice(data.get("spread", "iqr"), "spread", ("iqr", "range"), path),
     )
@@ -269,7 +282,7 @@ def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
         spec = spec.replace(tables=(TableSpec(title=spec.name, rows=names[0], columns=columns),))
     for i, control in enumerate(spec.controls):
         if sum(c.name == control.name for c in spec.controls) > 1:
-            raise ConfigError(f"controls[{i}].name", f"{control.name!r} is used twice", path)
+            raise ConfigError(f"controls[{i}].name", f"{short_repr(control.name)} is used twice", path)
     return spec
 
 
@@ -304,7 +317,7 @@ def _axes(data: Any, path: Path) -> tuple[Axis, ...]:
             axes.append(Axis(name, tuple(values)))
         else:
             raise ConfigError(where, "must be a list of values, {key: ..., values: [...]} or a mapping of "
-                              f"named override bundles, got {type(value).__name__} {value!r}", path)
+                              f"named override bundles, got {type(value).__name__} {short_repr(value)}", path)
     return tuple(axes)
 
 
@@ -319,15 +332,15 @@ def _plain_axis(name: str, key: str, values: Any, labels: Any, where: str, path:
         listed = values if isinstance(values, list) else ["installed"]
         values = [v for item in listed for v in (available_solvers() if item == "installed" else [item])]
     if not isinstance(values, list) or not values:
-        raise ConfigError(f"{where}.values", f"must be a non-empty list, got {values!r}", path)
+        raise ConfigError(f"{where}.values", f"must be a non-empty list, got {short_repr(values)}", path)
     if labels is None:
         labels = [label_of(v) for v in values]
     elif not isinstance(labels, list) or len(labels) != len(values):
         raise ConfigError(f"{where}.labels", f"must be a list of {len(values)} labels, one per value", path)
     labels = [str(label) for label in labels]
     if len(set(labels)) != len(labels):
-        raise ConfigError(where, f"labels must be distinct, got {labels}", path)
-    values = [resolve_path(key, v, path.parent) for v in values]
+        raise ConfigError(where, f"labels must be distinct, got {short_repr(labels)}", path)
+    values = [resolve_path(key, v, f"{where}.values[{i}]", path) for i, v in enumerate(values)]
     return Axis(name, tuple(AxisValue(lab, {key: v}) for lab, v in zip(labels, values)), key)
 
 
@@ -341,13 +354,13 @@ def _selection(data: Any, where: str, axes: tuple[Axis, ...], path: Path) -> dic
         if name not in by_name:
             hint = difflib.get_close_matches(name, list(by_name), n=1)
             raise ConfigError(f"{where}.{name}", "unknown axis" + (f"; did you mean {hint[0]!r}?" if hint
-                              else f"; axes: {', '.join(by_name)}"), path)
+                              else f"; axes: {_listing(by_name)}"), path)
         labels = labels if isinstance(labels, list) else [labels]
         labels = tuple(label_of(v) for v in labels)
         for label in labels:
             if label not in by_name[name].labels:
-                raise ConfigError(f"{where}.{name}", f"{label!r} is not a value of axis {name!r} "
-                                  f"({', '.join(by_name[name].labels)})", path)
+                raise ConfigError(f"{where}.{name}", f"{short_repr(label)} is not a value of axis {name!r} "
+                                  f"({_listing(by_name[name].labels)})", path)
         out[name] = labels
     return out
 
@@ -377,8 +390,8 @@ def _table(data: Any, index: int, axes: tuple[Axis, ...], path: Path) -> TableSp
             continue
         if data[k] not in names:
             hint = difflib.get_close_matches(str(data[k]), names, n=1)
-            raise ConfigError(f"{where}.{k}", f"{data[k]!r} is not an axis" + (f"; did you mean {hint[0]!r}?"
-                              if hint else f" ({', '.join(names)})"), path)
+            raise ConfigError(f"{where}.{k}", f"{short_repr(data[k])} is not an axis" + (f"; did you mean {hint[0]!r}?"
+                              if hint else f" ({_listing(names)})"), path)
     if data["rows"] == data.get("columns"):
         raise ConfigError(where, "rows and columns must be different axes", path)
     metrics = data.get("metrics", ["wall_time_s", "iterations"])
@@ -386,14 +399,14 @@ def _table(data: Any, index: int, axes: tuple[Axis, ...], path: Path) -> TableSp
         raise ConfigError(f"{where}.metrics", "must be a non-empty list", path)
     for m in metrics:
         if m not in METRICS:
-            raise ConfigError(f"{where}.metrics", f"unknown metric {m!r}; valid: {', '.join(METRICS)}", path)
+            raise ConfigError(f"{where}.metrics", f"unknown metric {short_repr(m)}; valid: {', '.join(METRICS)}", path)
     baseline = data.get("baseline")
     if baseline is not None:
         baseline = label_of(baseline)
         rows_axis = next(a for a in axes if a.name == data["rows"])
         if baseline not in rows_axis.labels:
-            raise ConfigError(f"{where}.baseline", f"{baseline!r} is not a value of axis {rows_axis.name!r} "
-                              f"({', '.join(rows_axis.labels)})", path)
+            raise ConfigError(f"{where}.baseline", f"{short_repr(baseline)} is not a value of axis {rows_axis.name!r} "
+                              f"({_listing(rows_axis.labels)})", path)
     where_sel = _selection(data["where"], f"{where}.where", axes, path) if data.get("where") else {}
     title = as_string(data.get("title", path.stem), f"{where}.title", path)
     columns = None if data.get("columns") is None else str(data["columns"])
@@ -408,3 +421,9 @@ def _reference(data: Any, axes: tuple[Axis, ...], path: Path) -> ReferenceSpec |
         raise ConfigError("reference", "must name one axis and one of its values ({solver: daqp})", path)
     (axis, (label,)), = sel.items()
     return ReferenceSpec(axis, label)
+
+
+def _listing(names, most: int = 12) -> str:
+    """``a, b, c`` of the first ``most`` names (each cut to 40 characters), ``...`` for the rest."""
+    names = [str(n)[:40] for n in names]
+    return ", ".join(names[:most]) + (f", ... ({len(names)} in all)" if len(names) > most else "")

@@ -8,14 +8,20 @@ status ``error``.
 
 ``python -m fps_qp.harness.worker`` reads one task (JSON) on stdin and prints its row
 (JSON) on stdout: how Dask workers run a task in a process they can kill.
+
+:func:`guard_run_process` is what a run's process does first, so that it can outlive
+neither its parent nor its deadline (see its docstring).
 """
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -27,7 +33,13 @@ from ..results import RunResult
 from ..runner import run
 from .plan import RunTask
 
-__all__ = ["execute_task", "row_from_result", "killed_row", "error_row", "redirect_output", "RESULT_FIELDS"]
+__all__ = ["execute_task", "row_from_result", "killed_row", "error_row", "redirect_output", "RESULT_FIELDS",
+           "guard_run_process", "kill_group", "DEADLINE_GRACE_S"]
+
+DEADLINE_GRACE_S = 2.0
+"""A run's process ends itself this long after its deadline [s], should nobody kill it."""
+
+_PR_SET_PDEATHSIG = 1   # <linux/prctl.h>
 
 RESULT_FIELDS = (
     "status", "reason_code", "reason", "iterations", "waypoints", "waypoints_reached", "wall_time_s",
@@ -114,9 +126,74 @@ def redirect_output(run_dir: Path) -> None:
     sys.stderr = open(2, "w", closefd=False, buffering=1)
 
 
+def guard_run_process(deadline_s: float, lifeline: Any = None) -> None:
+    """Make this process (one run) unable to outlive its parent or its deadline.
+
+    * Its own process group, so that the parent's kill at the deadline (:func:`kill_group`)
+      also takes anything the run started.
+    * Linux's parent-death signal (``prctl(PR_SET_PDEATHSIG, SIGKILL)``): the kernel kills
+      the run when its parent dies, the forkserver (which exits when ``compare`` does, even
+      after ``kill -9``) or the Dask worker.
+    * With ``lifeline`` (the read end of a pipe whose only write end the comparison holds),
+      a watchdog thread: end of file means the comparison is gone, and the run's group is
+      killed. It covers what the parent-death signal cannot: a parent that died before the
+      request took effect, and systems other than Linux.
+    * ``SIGALRM`` at ``deadline_s + DEADLINE_GRACE_S`` with its default action, which the
+      kernel carries out even while a compiled kernel holds the GIL: the budget holds with
+      nobody left to enforce it. The parent kills at ``deadline_s``, so normally first.
+
+    Args:
+        deadline_s: The run's deadline from now [s].
+        lifeline: A :class:`multiprocessing.connection.Connection`, or None.
+    """
+    try:
+        os.setpgid(0, 0)
+    except OSError:
+        pass  # already a group leader (a Dask worker's subprocess is a new session)
+    _die_with_parent()
+    if lifeline is not None:
+        threading.Thread(target=_watch_lifeline, args=(lifeline,), name="fps-qp lifeline", daemon=True).start()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.setitimer(signal.ITIMER_REAL, max(deadline_s, 0.0) + DEADLINE_GRACE_S)
+
+
+def kill_group(pid: int) -> None:
+    """SIGKILL the process group that ``pid`` leads (a run and whatever it started), if any."""
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass  # gone already, or not (yet) a group leader: the caller kills the process itself
+
+
+def _die_with_parent() -> None:
+    if not sys.platform.startswith("linux"):
+        return
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) != 0:
+            return
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:   # the parent died before the request took effect
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _watch_lifeline(lifeline: Any) -> None:
+    try:
+        lifeline.recv_bytes()
+    except (EOFError, OSError):
+        pass
+    if os.getpgrp() == os.getpid():
+        os.killpg(os.getpid(), signal.SIGKILL)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
 def main() -> int:
     """``python -m fps_qp.harness.worker``: task JSON on stdin, row JSON as the last stdout line."""
     task = RunTask.from_dict(json.loads(sys.stdin.read()))
+    guard_run_process(task.deadline_s)
     result_fd = os.dup(1)
     redirect_output(Path(task.run_dir))
     row = execute_task(task)

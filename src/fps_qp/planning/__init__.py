@@ -10,6 +10,7 @@ obstacle-avoidance task keeps the links off the obstacles. All lengths in metres
 
 Modules: :mod:`~fps_qp.planning.settings` (the parameters), :mod:`~fps_qp.planning.grid`
 (the grid and its neighbours), :mod:`~fps_qp.planning.field` (Eq. 1-5),
+:mod:`~fps_qp.planning.budget` (the deadline planning runs under),
 :mod:`~fps_qp.planning.descent` (Alg. 2), :mod:`~fps_qp.planning.astar` (the complete
 planner), :mod:`~fps_qp.planning.path` (the taut-path step, resampling) and
 :mod:`~fps_qp.planning.planner` (the entry points, the endpoint checks).
@@ -18,6 +19,7 @@ planner), :mod:`~fps_qp.planning.path` (the taut-path step, resampling) and
 from __future__ import annotations
 
 from fps_qp.planning.astar import astar_path, step_penalty
+from fps_qp.planning.budget import Deadline, PlanningTimeout
 from fps_qp.planning.descent import greedy_descent
 from fps_qp.planning.field import (
     attractive_field,
@@ -33,9 +35,11 @@ from fps_qp.planning.settings import ALGORITHMS, PlannerSettings
 
 __all__ = [
     "ALGORITHMS",
+    "Deadline",
     "Grid",
     "PlannedField",
     "PlannerSettings",
+    "PlanningTimeout",
     "astar_path",
     "attractive_field",
     "blocked_mask",

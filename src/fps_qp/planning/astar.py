@@ -34,6 +34,7 @@ from scipy import ndimage
 
 from fps_qp.compiled import COMPILED, interpreted, jit
 from fps_qp.errors import NoPathFound
+from fps_qp.planning.budget import Deadline
 from fps_qp.planning.field import repulsive_field
 from fps_qp.planning.grid import Grid, format_point, neighbour_offsets
 from fps_qp.planning.settings import PlannerSettings
@@ -46,7 +47,8 @@ BACKENDS = ("compiled", "interpreted", "scipy")
 
 
 def step_penalty(
-    grid: Grid, obstacles: Sequence[Obstacle], settings: PlannerSettings
+    grid: Grid, obstacles: Sequence[Obstacle], settings: PlannerSettings,
+    deadline: Deadline | None = None,
 ) -> np.ndarray:
     """The per-cell penalty ``p = potential_weight * rho`` of the A* step cost.
 
@@ -60,12 +62,13 @@ def step_penalty(
         grid: The grid.
         obstacles: Spheres and vertical cylinders.
         settings: ``influence`` (``d0`` [m]), ``potential_weight`` and ``resolution``.
+        deadline: Checked before each obstacle (:mod:`~fps_qp.planning.budget`).
 
     Returns:
         Shape ``grid.shape``, finite and ``>= 0``.
     """
     d0 = settings.influence
-    rho = repulsive_field(grid, obstacles, eta=d0**2, d0=d0)
+    rho = repulsive_field(grid, obstacles, eta=d0**2, d0=d0, deadline=deadline)
     cap = max(2.0 * d0 / grid.resolution - 1.0, 0.0) ** 2
     penalty: np.ndarray = settings.potential_weight * np.minimum(rho, cap)
     return penalty

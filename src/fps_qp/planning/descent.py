@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from fps_qp.errors import PlannerStalled
+from fps_qp.planning.budget import Deadline, check_deadline
 from fps_qp.planning.grid import Grid, format_point, neighbour_offsets
 
 __all__ = ["greedy_descent"]
@@ -23,6 +24,7 @@ def greedy_descent(
     potential: np.ndarray,
     start_cell: tuple[int, ...],
     goal_cell: tuple[int, ...],
+    deadline: Deadline | None = None,
 ) -> list[tuple[int, ...]]:
     """Alg. 2: walk downhill on ``potential`` from ``start_cell`` to ``goal_cell``.
 
@@ -37,12 +39,14 @@ def greedy_descent(
             the cells the tip may not enter.
         start_cell: Index of the start cell, d integers.
         goal_cell: Index of the goal cell.
+        deadline: Checked before each step (:mod:`~fps_qp.planning.budget`).
 
     Returns:
         The visited cells, from ``start_cell`` to ``goal_cell`` inclusive.
 
     Raises:
         PlannerStalled: No neighbour is lower than the current cell, or a cell came up twice.
+        PlanningTimeout: ``deadline`` passed.
     """
     # A wall of +inf around the grid: no bounds checks, and the border is never "lower".
     padded = np.full(tuple(n + 2 for n in potential.shape), np.inf)
@@ -53,6 +57,7 @@ def greedy_descent(
     path = [cell]
     visited = {cell}
     while cell != goal:
+        check_deadline(deadline, "the descent (Alg. 2)")
         here = np.array(cell) + 1
         values = padded[tuple((here + offsets).T)]
         k = int(np.argmin(values))

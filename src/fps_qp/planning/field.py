@@ -14,6 +14,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from fps_qp.planning.budget import Deadline, each_before
 from fps_qp.planning.grid import Grid
 from fps_qp.planning.settings import PlannerSettings
 from fps_qp.scene import Obstacle
@@ -90,7 +91,8 @@ def clearance_field(grid: Grid, obstacles: Sequence[Obstacle]) -> np.ndarray:
     return clearance
 
 
-def repulsive_field(grid: Grid, obstacles: Sequence[Obstacle], eta: float, d0: float) -> np.ndarray:
+def repulsive_field(grid: Grid, obstacles: Sequence[Obstacle], eta: float, d0: float,
+                    deadline: Deadline | None = None) -> np.ndarray:
     """Repulsive field, Eq. (3), summed over the obstacles as in Alg. 1.
 
     With ``d`` the distance of a cell centre from an obstacle's surface [m], each obstacle
@@ -103,11 +105,16 @@ def repulsive_field(grid: Grid, obstacles: Sequence[Obstacle], eta: float, d0: f
         obstacles: Spheres and vertical cylinders.
         eta: Repulsive gain ``eta`` [m^2] (Eq. 3).
         d0: Influence distance ``d0`` [m], from the surface.
+        deadline: Checked before each obstacle (:mod:`~fps_qp.planning.budget`).
 
     Returns:
         ``U_rep`` at every cell, shape ``grid.shape``, ``>= 0``.
+
+    Raises:
+        PlanningTimeout: ``deadline`` passed.
     """
-    distances = (_obstacle_distance(grid, o) - o.radius for o in obstacles)
+    distances = (_obstacle_distance(grid, o) - o.radius
+                 for o in each_before(obstacles, deadline, "the repulsive field (Eq. 3)"))
     return _repulsive_sum(distances, grid.shape, eta, d0)
 
 
@@ -124,7 +131,8 @@ def _repulsive_sum(surface_distances: Iterable[np.ndarray], shape: tuple[int, ..
 
 
 def potential_field(
-    grid: Grid, goal: np.ndarray, obstacles: Sequence[Obstacle], settings: PlannerSettings
+    grid: Grid, goal: np.ndarray, obstacles: Sequence[Obstacle], settings: PlannerSettings,
+    deadline: Deadline | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The field of Alg. 1: ``U = U_att + U_rep`` (Eq. 1 and 3), the matrix ``F(q)`` of
     Eq. (5), whose forces (Eq. 2 and 4) the paper sums.
@@ -135,12 +143,13 @@ def potential_field(
         obstacles: Spheres and vertical cylinders.
         settings: ``attractive_gain`` (``xi``), ``repulsive_gain`` (``eta``) and
             ``influence`` (``d0``).
+        deadline: As :func:`repulsive_field`.
 
     Returns:
         ``(U_att, U_rep, U)``, each of shape ``grid.shape``.
     """
     u_att = attractive_field(grid, goal, settings.attractive_gain)
-    u_rep = repulsive_field(grid, obstacles, settings.repulsive_gain, settings.influence)
+    u_rep = repulsive_field(grid, obstacles, settings.repulsive_gain, settings.influence, deadline)
     return u_att, u_rep, u_att + u_rep
 
 
@@ -151,6 +160,7 @@ def blocked_mask(
     min_reach: float = 0.0,
     max_reach: float | None = None,
     base: np.ndarray | None = None,
+    deadline: Deadline | None = None,
 ) -> np.ndarray:
     """Cells the tip may not pass: too near an obstacle, or outside the reach annulus/shell.
 
@@ -171,13 +181,17 @@ def blocked_mask(
         min_reach: Inner radius of the reach shell around ``base`` [m].
         max_reach: Outer radius [m]; None for no outer limit.
         base: Arm base [m], shape (d,); the origin when None.
+        deadline: Checked before each obstacle (:mod:`~fps_qp.planning.budget`).
 
     Returns:
         Boolean array, shape ``grid.shape``, True where blocked.
+
+    Raises:
+        PlanningTimeout: ``deadline`` passed.
     """
     half_chord2 = 0.25 * grid.ndim * grid.resolution**2
     blocked = np.zeros(grid.shape, dtype=bool)
-    for obstacle in obstacles:
+    for obstacle in each_before(obstacles, deadline, "the blocked cells"):
         keep_out = math.sqrt((obstacle.radius + clearance) ** 2 + half_chord2)
         blocked |= _obstacle_distance(grid, obstacle) < keep_out
     if min_reach > 0 or max_reach is not None:

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fps_qp.planning.budget import Deadline, check_deadline
 from fps_qp.planning.field import obstacle_axes
 from fps_qp.scene import Obstacle
 
@@ -89,6 +90,7 @@ def pull_taut(
     obstacles: Sequence[Obstacle],
     min_reach: float = 0.0,
     base: np.ndarray | None = None,
+    deadline: Deadline | None = None,
 ) -> np.ndarray:
     """Shortcut a grid path by line of sight ("string pulling"), never closer to an obstacle.
 
@@ -105,9 +107,13 @@ def pull_taut(
         obstacles: Spheres and vertical cylinders.
         min_reach: Inner radius of the reach shell around ``base`` [m].
         base: Arm base [m], shape (d,); the origin when None.
+        deadline: Checked before each shortcut (:mod:`~fps_qp.planning.budget`).
 
     Returns:
         The kept waypoints, first and last included, shape (r', d).
+
+    Raises:
+        PlanningTimeout: ``deadline`` passed.
     """
     path = _as_path(path)
     ndim = path.shape[1]
@@ -121,6 +127,7 @@ def pull_taut(
     kept = [0]
     i = 0
     while i < last:
+        check_deadline(deadline, "the taut path")
         ends = path[i + 1:]
         # The least clearance of the replaced stretch, from waypoint i + 1 up to each
         # candidate end (not waypoint i itself: a start forgiven inside the clearance

@@ -11,6 +11,8 @@ grid has that many axes, centred on the arm's ``base``. Start and goal near obst
   A* cost and the descent's field push it away from the surface. The start may also lie
   outside the reach annulus (the tip is there, after all): its cell is passable.
 
+Both take a ``deadline`` (:class:`~fps_qp.planning.budget.Deadline`): planning that runs
+past it raises :class:`~fps_qp.planning.budget.PlanningTimeout` (reason code ``budget``).
 All lengths in metres.
 """
 
@@ -23,6 +25,7 @@ import numpy as np
 
 from fps_qp.errors import NoPathFound
 from fps_qp.planning.astar import astar_path, step_penalty
+from fps_qp.planning.budget import Deadline, check_deadline, each_before
 from fps_qp.planning.descent import greedy_descent
 from fps_qp.planning.field import blocked_mask, obstacle_axes, point_distance, potential_field
 from fps_qp.planning.grid import AXIS_NAMES, Grid, as_point, format_point, make_grid
@@ -76,6 +79,7 @@ def plan_field(
     obstacles: Sequence[Obstacle],
     settings: PlannerSettings,
     base: np.ndarray | None = None,
+    *, deadline: Deadline | None = None,
 ) -> PlannedField:
     """Build the grid and the fields of Alg. 1 for a query, checking its endpoints.
 
@@ -86,6 +90,7 @@ def plan_field(
         settings: Planner settings.
         base: Arm base [m], shape (d,): the centre of the default workspace and of the
             reach annulus or shell; the origin when None.
+        deadline: When planning must be done; None: no limit.
 
     Returns:
         The grid, ``U_att``, ``U_rep``, ``U``, the blocked and the passable cells.
@@ -93,18 +98,19 @@ def plan_field(
     Raises:
         NoPathFound: An endpoint lies off the workspace or inside an obstacle, or the goal
             lies outside the reach annulus or shell.
+        PlanningTimeout: ``deadline`` passed.
         ValueError: ``start`` is not a finite 2- or 3-vector, or ``goal`` or ``base`` not
             one of the same length; ``settings.workspace`` has not ``2 d`` values.
     """
     start, goal, base = _as_query(start, goal, base)
     obstacles = tuple(obstacles)
     grid = make_grid(settings, start, goal, base)
-    _check_endpoints(grid, start, goal, obstacles, settings, base)
-    u_att, u_rep, u = potential_field(grid, goal, obstacles, settings)
+    _check_endpoints(grid, start, goal, obstacles, settings, base, deadline)
+    u_att, u_rep, u = potential_field(grid, goal, obstacles, settings, deadline)
     blocked = blocked_mask(
-        grid, obstacles, settings.clearance, settings.min_reach, settings.max_reach, base
+        grid, obstacles, settings.clearance, settings.min_reach, settings.max_reach, base, deadline
     )
-    passable = _passable_cells(grid, blocked, (start, goal), obstacles, settings, base)
+    passable = _passable_cells(grid, blocked, (start, goal), obstacles, settings, base, deadline)
     for array in (u_att, u_rep, u, blocked, passable):
         array.setflags(write=False)
     return PlannedField(grid, u_att, u_rep, u, blocked, passable)
@@ -118,6 +124,7 @@ def plan_path(
     base: np.ndarray | None = None,
     *,
     backend: str | None = None,
+    deadline: Deadline | None = None,
 ) -> np.ndarray:
     """Plan the tip's path from ``start`` to ``goal`` around ``obstacles`` (Sec. 2).
 
@@ -139,6 +146,8 @@ def plan_path(
         base: Arm base [m] (the first joint's origin), shape (d,); the origin when None.
         backend: The A* backend (:func:`~fps_qp.planning.astar.astar_path`); None: the
             compiled A* when numba is available, else the same A* interpreted.
+        deadline: When planning must be done (:mod:`~fps_qp.planning.budget`); None: no
+            limit.
 
     Returns:
         The waypoints ``P`` [m], shape (r, d): the centres of the cells the planner
@@ -150,6 +159,7 @@ def plan_path(
         PlannerStalled: ``"descent"`` stopped in a local minimum of the field.
         NoPathFound: No path exists on the grid, or an endpoint is unusable (see the
             module docstring).
+        PlanningTimeout: ``deadline`` passed.
         ValueError: As :func:`plan_field`.
     """
     start, goal, base = _as_query(start, goal, base)
@@ -157,9 +167,9 @@ def plan_path(
     if settings.algorithm == "none":
         path = resample_path(np.vstack([start, goal]), settings.resolution) if np.any(start != goal) else start[None]
     else:
-        path = _grid_path(start, goal, obstacles, settings, base, backend)
+        path = _grid_path(start, goal, obstacles, settings, base, backend, deadline)
         if settings.algorithm == "astar" and settings.smoothing and path.shape[0] > 2:
-            taut = pull_taut(path, obstacles, settings.min_reach, base)
+            taut = pull_taut(path, obstacles, settings.min_reach, base, deadline)
             path = resample_path(taut, settings.resolution)
     if settings.waypoint_spacing is not None:
         path = resample_path(path, settings.waypoint_spacing)
@@ -167,17 +177,20 @@ def plan_path(
 
 
 def _grid_path(start: np.ndarray, goal: np.ndarray, obstacles: tuple[Obstacle, ...],
-               settings: PlannerSettings, base: np.ndarray, backend: str | None) -> np.ndarray:
+               settings: PlannerSettings, base: np.ndarray, backend: str | None,
+               deadline: Deadline | None) -> np.ndarray:
     """The cell centres the planner visits, from the exact start to the exact goal."""
-    planned = plan_field(start, goal, obstacles, settings, base)
+    planned = plan_field(start, goal, obstacles, settings, base, deadline=deadline)
     grid = planned.grid
     start_cell, goal_cell = grid.cell_of(start), grid.cell_of(goal)
     if settings.algorithm == "descent":
         walkable = np.where(planned.passable, planned.potential, np.inf)
-        cells = greedy_descent(grid, walkable, start_cell, goal_cell)
+        cells = greedy_descent(grid, walkable, start_cell, goal_cell, deadline)
     else:
-        penalty = step_penalty(grid, obstacles, settings)
+        penalty = step_penalty(grid, obstacles, settings, deadline)
+        check_deadline(deadline, "the A* search")
         cells = astar_path(grid, planned.passable, penalty, start_cell, goal_cell, backend)
+        check_deadline(deadline, "the A* search")
     path = grid.points_of(np.array(cells))
     if path.shape[0] == 1:
         path = np.vstack([start, goal])
@@ -207,13 +220,15 @@ def _passable_cells(
     obstacles: Sequence[Obstacle],
     settings: PlannerSettings,
     base: np.ndarray,
+    deadline: Deadline | None,
 ) -> np.ndarray:
     """The cells that are not blocked, plus the forgiven ones around the start and the goal
     (see the module docstring)."""
     passable = ~blocked
-    near_ends = [p for p in ends if any(_clearance(p, o) < settings.clearance for o in obstacles)]
+    near_ends = [p for p in ends if any(_clearance(p, o) < settings.clearance
+                                        for o in each_before(obstacles, deadline, "the endpoints' clearance"))]
     if near_ends:
-        inside = blocked_mask(grid, obstacles, 0.0, settings.min_reach, settings.max_reach, base)
+        inside = blocked_mask(grid, obstacles, 0.0, settings.min_reach, settings.max_reach, base, deadline)
         only_clearance = blocked & ~inside
         radius = settings.clearance + 2.0 * grid.resolution
         for point in near_ends:
@@ -235,13 +250,14 @@ def _check_endpoints(
     obstacles: Sequence[Obstacle],
     settings: PlannerSettings,
     base: np.ndarray,
+    deadline: Deadline | None,
 ) -> None:
     for name, point in (("start", start), ("goal", goal)):
         where = f"the {name} {format_point(point)}"
         if not grid.contains(point):
             ranges = ", ".join(f"{n} in [{axis[0]:.4f}, {axis[-1]:.4f}] m" for n, axis in zip(AXIS_NAMES, grid.axes))
             raise NoPathFound(f"{where} lies outside the planner workspace {ranges}")
-        for k, obstacle in enumerate(obstacles):
+        for k, obstacle in enumerate(each_before(obstacles, deadline, "the endpoint checks")):
             if _clearance(point, obstacle) <= 0:
                 raise NoPathFound(f"{where} lies inside {_obstacle_text(k, obstacle)}")
     reach = float(np.linalg.norm(goal - base))

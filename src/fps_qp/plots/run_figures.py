@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import FpsQpError
-from ..results import RUN_FIGURES, RUN_FIGURES_3D, RunRecord, read_run
+from ..results import RUN_FIGURES, RUN_FIGURES_3D, RunRecord, check_output_dir, read_run, write_files
 from .style import save, snapshot_picks
 
 __all__ = ["plot_run", "add_subcommands"]
@@ -160,15 +160,24 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Pat
 
     Raises:
         FpsQpError: ``run_dir`` lacks result.json or trajectory.csv.
+        OutputError: A PNG cannot be written (then none of this call's is put in place).
     """
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir is not None else run_dir
     run = _Run.read(run_dir)
     names = RUN_FIGURES if run.record.dim == 2 else RUN_FIGURES_3D
-    return [save(_FIGURES[name](run), out / name) for name in names]
+    # Each PNG is drawn into a temporary file and renamed into place, and recorded in the
+    # folder's manifest: a later run there may remove them (fps_qp.results.write_files).
+    return write_files(out, {name: _writer(name, run) for name in names})
+
+
+def _writer(name: str, run: _Run) -> Callable[[Path], Any]:
+    return lambda path: save(_FIGURES[name](run), path)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
     paths = plot_run(args.run_dir, args.out)
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

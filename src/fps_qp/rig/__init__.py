@@ -10,6 +10,8 @@ The layers, bottom up:
 - :mod:`~fps_qp.rig.driver`: AX-12 operations (ping, registers, SYNC WRITE of goals);
 - :mod:`~fps_qp.rig.trajectory`: ``trajectory.csv``, limit checks, resampling;
 - :mod:`~fps_qp.rig.player`: :func:`play`, the stream with its safety stops;
+- :mod:`~fps_qp.rig.preparation`: the link to the servos and their preparation;
+- :mod:`~fps_qp.rig.signals`: SIGINT, SIGTERM and SIGHUP as stops of the stream;
 - :mod:`~fps_qp.rig.log`: ``rig_log.csv``, commanded against measured;
 - :mod:`~fps_qp.rig.commissioning`: ``rig scan`` and ``rig set-id``;
 - :mod:`~fps_qp.rig.virtual`: :class:`VirtualRig`, AX-12 servos on a pty;
@@ -27,6 +29,7 @@ from fps_qp.rig.errors import (
     NoStatusError,
     PacketError,
     PortError,
+    RigLogError,
     TrajectoryError,
 )
 from fps_qp.rig.player import PlayResult, StopReason, play
@@ -42,6 +45,7 @@ from fps_qp.rig.protocol import (
     sync_write_packet,
     write_packet,
 )
+from fps_qp.rig.signals import SignalInterrupt
 from fps_qp.rig.trajectory import Trajectory, read_trajectory
 from fps_qp.rig.units import JointMap
 from fps_qp.rig.virtual import VirtualRig
@@ -61,7 +65,9 @@ __all__ = [
     "PortError",
     "Register",
     "RigConfig",
+    "RigLogError",
     "SerialBus",
+    "SignalInterrupt",
     "StatusPacket",
     "StopReason",
     "StreamParser",

@@ -203,9 +203,16 @@ class HexDumpBus:
         self.packets: list[bytes] = []
 
     def send(self, packet: bytes) -> None:
-        """Record ``packet``."""
+        """Record ``packet``.
+
+        Raises:
+            CommError: The dump cannot be written (a full disk).
+        """
         self.packets.append(bytes(packet))
-        self._stream.write(to_hex(packet) + "\n")
+        try:
+            self._stream.write(to_hex(packet) + "\n")
+        except OSError as err:
+            raise CommError(f"dry run: cannot write the packet dump: {err.strerror or err}") from err
 
     def request(self, packet: bytes, servo_id: int, n_params: int = 0,
                 retries: int | None = None) -> None:
@@ -214,5 +221,9 @@ class HexDumpBus:
         return None
 
     def close(self) -> None:
-        """Flush the stream (the caller owns and closes it)."""
-        self._stream.flush()
+        """Flush the stream (the caller owns and closes it); a failing flush is not raised
+        here: the packets already failed to write, or the caller's close reports it."""
+        try:
+            self._stream.flush()
+        except OSError:
+            pass

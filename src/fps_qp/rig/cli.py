@@ -4,7 +4,8 @@
 ``func=handler`` with ``handler(args) -> int``:
 
 - 0: success (a one-line summary on stdout);
-- 1: the stream was stopped mid-run by a fault or Ctrl-C (log written, one line on stderr);
+- 1: the stream was stopped mid-run by a fault, Ctrl-C, SIGTERM or SIGHUP (``on_stop``
+  applied, log written, one line on stderr);
 - input problems found before anything moves raise :class:`~fps_qp.errors.FpsQpError`,
   which the main program turns into exit code 2.
 """
@@ -20,7 +21,8 @@ from typing import Any
 from fps_qp.errors import ConfigError
 from fps_qp.rig.commissioning import scan_bus, set_servo_id
 from fps_qp.rig.config import AX12_BAUD_RATES, baud_register_value, load_rig_config
-from fps_qp.rig.player import play
+from fps_qp.rig.player import check_rate, play
+from fps_qp.rig.signals import interruption_text
 from fps_qp.rig.protocol import MAX_SERVO_ID
 from fps_qp.rig.virtual import VirtualRig
 
@@ -71,7 +73,9 @@ def add_subcommands(subparsers: Any) -> None:
     p.add_argument("--rig", required=True, metavar="RIG_YAML",
                    help="rig config (experiments/rig.yaml)")
     p.add_argument("--port", help="serial device; overrides the config's port")
-    p.add_argument("--rate", type=float, metavar="HZ", help="frame rate [Hz]; overrides rate_hz")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="frame rate [Hz], 1..1000 and slow enough for a frame to move one tick; "
+                        "overrides rate_hz")
     p.add_argument("--dry-run", metavar="FILE",
                    help="write every packet as a hex line to FILE and open no port")
     p.set_defaults(func=cmd_play)
@@ -110,10 +114,12 @@ def add_subcommands(subparsers: Any) -> None:
 def cmd_play(args: argparse.Namespace) -> int:
     """``fps-qp play``."""
     rig = load_rig_config(args.rig)
+    if args.rate is not None:
+        check_rate(args.rate, rig, "--rate")
     try:
         result = play(args.run_dir, rig, port=args.port, rate_hz=args.rate, dry_run=args.dry_run)
-    except KeyboardInterrupt:
-        print("fps-qp play: interrupted (Ctrl-C) while preparing the servos, before streaming",
+    except KeyboardInterrupt as err:   # Ctrl-C, SIGTERM or SIGHUP before the stream began
+        print(f"fps-qp play: {interruption_text(err)} while preparing the servos, before streaming",
               file=sys.stderr)
         return 1
     if result.completed:

@@ -2,7 +2,9 @@
 
 Every key is checked for type and range; an unknown key, a wrong type or a value out of
 range raises :class:`~fps_qp.errors.ConfigError` naming the key and the file. Degrees are
-accepted only in keys that say ``_deg`` and are converted to radians here, once.
+accepted only in keys that say ``_deg`` and are converted to radians here, once. The file is
+read by the experiment configs' loader (:func:`fps_qp.config.reading.read_yaml_file`: the same
+numbers, caps and refusal of duplicate keys).
 """
 
 from __future__ import annotations
@@ -13,11 +15,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
+from fps_qp.config.reading import read_yaml_file, short_repr
 from fps_qp.errors import ConfigError
 from fps_qp.rig.protocol import MAX_SERVO_ID
-from fps_qp.rig.units import MAX_SPEED_RAD_S, JointMap
+from fps_qp.rig.units import MAX_SPEED_RAD_S, SPEED_TICK_RAD_S, JointMap, frame_rate_problem
 
 __all__ = [
     "RigConfig",
@@ -70,7 +71,8 @@ class RigConfig:
         signs: +1/-1 per joint (servo turns with/against the joint).
         offsets: Servo angle at joint zero [rad], per joint.
         joint_limits: (min, max) joint angle [rad], per joint.
-        speed_limit: Joint speed limit [rad/s], > 0; the trajectory is stretched in time
+        speed_limit: Joint speed limit [rad/s], at least one moving-speed tick
+            (:data:`~fps_qp.rig.units.SPEED_TICK_RAD_S`, 0.0116); the trajectory is stretched in time
             so that no joint exceeds it between frames, and the servos' moving speed is set
             to it.
         rate_hz: Frame rate of the goal stream [Hz].
@@ -105,9 +107,8 @@ class RigConfig:
             if len(value) != n:
                 raise ConfigError(key, f"must have one entry per servo ID ({n}), got {len(value)}",
                                   self.source)
-        if not (math.isfinite(self.speed_limit) and self.speed_limit > 0.0):
-            raise ConfigError("speed_limit_rad_s", f"must be > 0, got {self.speed_limit}",
-                              self.source)
+        if not (math.isfinite(self.speed_limit) and self.speed_limit >= SPEED_TICK_RAD_S):
+            raise ConfigError("speed_limit_rad_s", _below_one_tick(self.speed_limit), self.source)
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0.0):
             raise ConfigError("rate_hz", f"must be > 0, got {self.rate_hz}", self.source)
         if self.read_every < 1:
@@ -156,25 +157,25 @@ class _Checker:
 
     def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be an integer, got {value!r}")
+            raise self.fail(key, f"must be an integer, got {short_repr(value)}")
         if not lo <= value <= hi:
-            raise self.fail(key, f"must be in {lo}..{hi}, got {value}")
+            raise self.fail(key, f"must be in {lo}..{hi}, got {short_repr(value)}")
         return value
 
     def number(self, key: str, value: Any, lo: float, hi: float, *, open_lo: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, f"must be a number, got {value!r}")
-        x = float(value)
+            raise self.fail(key, f"must be a number, got {short_repr(value)}")
+        x = float(value) if not isinstance(value, int) or value.bit_length() <= 1000 else math.inf
         if not math.isfinite(x):
-            raise self.fail(key, f"must be finite, got {value!r}")
+            raise self.fail(key, f"must be finite, got {short_repr(value)}")
         if (x <= lo if open_lo else x < lo) or x > hi:
             bracket = "(" if open_lo else "["
-            raise self.fail(key, f"must be in {bracket}{lo:g}, {hi:g}], got {value!r}")
+            raise self.fail(key, f"must be in {bracket}{lo:g}, {hi:g}], got {short_repr(value)}")
         return x
 
     def sequence(self, key: str, value: Any, n: int | None) -> Sequence[Any]:
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise self.fail(key, f"must be a list, got {value!r}")
+            raise self.fail(key, f"must be a list, got {short_repr(value)}")
         if n is not None and len(value) != n:
             raise self.fail(key, f"must have one entry per servo ID ({n}), got {len(value)}")
         return value
@@ -200,7 +201,8 @@ def rig_config_from_mapping(
         raise check.fail("", f"the rig config must be a mapping of keys, got {type(data).__name__}")
     for key in data:
         if key not in _KEYS:
-            raise check.fail(str(key), f"unknown key; valid keys: {', '.join(_KEYS)}")
+            raise check.fail(key[:60] if isinstance(key, str) else short_repr(key),
+                             f"unknown key; valid keys: {', '.join(_KEYS)}")
     # In the order of rig.yaml, so that the first bad key is the one reported.
     fields = {**_bus(check, data), **_joints(check, data), **_motion(check, data),
               **_servo_settings(check, data)}
@@ -211,7 +213,7 @@ def _bus(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
     """``port`` and ``baud_rate`` (an AX-12 rate)."""
     port = data.get("port")
     if port is not None and (not isinstance(port, str) or not port):
-        raise check.fail("port", f"must be a device path string, got {port!r}")
+        raise check.fail("port", f"must be a device path string, got {short_repr(port)}")
 
     baud = check.integer("baud_rate", data.get("baud_rate", 1_000_000), 1, 10_000_000)
     if baud_register_value(baud) is None:
@@ -231,7 +233,7 @@ def _joints(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
         raise check.fail("ids", "must list at least one servo ID")
     ids = tuple(check.integer(f"ids[{i}]", v, 0, MAX_SERVO_ID) for i, v in enumerate(raw_ids))
     if len(set(ids)) != len(ids):
-        raise check.fail("ids", f"IDs must be unique, got {list(ids)}")
+        raise check.fail("ids", f"IDs must be unique, got {short_repr(list(ids))}")
     n = len(ids)
 
     signs: tuple[int, ...] = (1,) * n
@@ -239,7 +241,7 @@ def _joints(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
         raw = check.sequence("signs", data["signs"], n)
         signs = tuple(check.integer(f"signs[{i}]", v, -1, 1) for i, v in enumerate(raw))
         if 0 in signs:
-            raise check.fail("signs", f"each sign must be +1 or -1, got {list(signs)}")
+            raise check.fail("signs", f"each sign must be +1 or -1, got {short_repr(list(signs))}")
 
     offsets: tuple[float, ...] = (0.0,) * n
     if "offsets_deg" in data:
@@ -254,12 +256,17 @@ def _joints(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _motion(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
-    """``speed_limit_rad_s`` [rad/s] and ``rate_hz`` [Hz]."""
+    """``speed_limit_rad_s`` [rad/s], from one moving-speed tick up, and ``rate_hz`` [Hz]."""
     speed = check.number(
         "speed_limit_rad_s", data.get("speed_limit_rad_s", DEFAULT_SPEED_LIMIT_RAD_S),
         0.0, round(MAX_SPEED_RAD_S, 3), open_lo=True,
     )
+    if speed < SPEED_TICK_RAD_S:
+        raise check.fail("speed_limit_rad_s", _below_one_tick(speed))
     rate = check.number("rate_hz", data.get("rate_hz", 50.0), 0.0, 1000.0, open_lo=True)
+    problem = frame_rate_problem(rate, speed)   # the rule play applies to --rate too
+    if problem is not None:
+        raise check.fail("rate_hz", problem)
     return {"speed_limit": speed, "rate_hz": rate}
 
 
@@ -274,7 +281,7 @@ def _servo_settings(check: _Checker, data: Mapping[str, Any]) -> dict[str, Any]:
     read_every = check.integer("read_every", data.get("read_every", 1), 1, 1_000_000)
     on_stop = data.get("on_stop", "hold")
     if on_stop not in ("hold", "torque_off"):
-        raise check.fail("on_stop", f"must be 'hold' or 'torque_off', got {on_stop!r}")
+        raise check.fail("on_stop", f"must be 'hold' or 'torque_off', got {short_repr(on_stop)}")
     retries = check.integer("retries", data.get("retries", 3), 0, 100)
     timeout = check.number("timeout_s", data.get("timeout_s", 0.05), 0.0, 10.0, open_lo=True)
     return {"return_delay_us": delay, "read_every": read_every, "on_stop": on_stop, "retries": retries,
@@ -291,7 +298,7 @@ def _joint_limits(check: _Checker, value: Any, n: int) -> tuple[tuple[float, flo
             return (-math.radians(half), math.radians(half))
         pair = check.sequence(k, v, None)
         if len(pair) != 2:
-            raise check.fail(k, f"must be a number L (meaning +-L) or a pair [min, max], got {v!r}")
+            raise check.fail(k, f"must be a number L (meaning +-L) or a pair [min, max], got {short_repr(v)}")
         lo = check.number(f"{k}[0]", pair[0], -180.0, 180.0)
         hi = check.number(f"{k}[1]", pair[1], -180.0, 180.0)
         if not lo < hi:
@@ -304,19 +311,16 @@ def _joint_limits(check: _Checker, value: Any, n: int) -> tuple[tuple[float, flo
     return tuple(one(f"{key}[{i}]", v) for i, v in enumerate(raw))
 
 
+def _below_one_tick(speed: float) -> str:
+    return (f"must be at least one moving-speed register tick ({SPEED_TICK_RAD_S:.4f} rad/s: the AX-12 cannot "
+            f"be asked for less, and 0 means full speed), got {speed:g}")
+
+
 def load_rig_config(path: str | Path) -> RigConfig:
     """Read and validate a rig YAML file.
 
     Raises:
-        ConfigError: The file does not exist, is not YAML, or a key is invalid.
+        ConfigError: The file does not exist, is not YAML (or YAML the loader refuses: too
+            large, too deep, an alias bomb, a key given twice), or a key is invalid.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError("", f"cannot read rig config: {err.strerror or err}", path) from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError("", f"not valid YAML: {err}", path) from err
-    return rig_config_from_mapping(data, path)
+    return rig_config_from_mapping(read_yaml_file(path, "rig config"), path)

@@ -18,6 +18,7 @@ __all__ = [
     "PortError",
     "IdInUseError",
     "TrajectoryError",
+    "RigLogError",
 ]
 
 
@@ -76,3 +77,17 @@ class TrajectoryError(FpsQpError):
         self.file = str(file)
         self.why = why
         super().__init__(f"{self.file}: {why}")
+
+
+class RigLogError(FpsQpError):
+    """``rig_log.csv`` cannot be created or written (a read-only or full file system).
+
+    Attributes:
+        file: The log file.
+        why: What the operating system said.
+    """
+
+    def __init__(self, file: str | Path, err: OSError) -> None:
+        self.file = str(file)
+        self.why = err.strerror or str(err)
+        super().__init__(f"cannot write {self.file}: {self.why}")

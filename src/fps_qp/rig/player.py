@@ -6,21 +6,26 @@ Sequence of one :func:`play`:
    angle of every row against the joint limits and the 0..1023 tick range. A violation
    raises :class:`~fps_qp.errors.ConfigError` before the port is opened.
 2. Stretch and resample the trajectory to the frame rate and the joint speed limit
-   (:func:`~fps_qp.rig.trajectory.resample`).
-3. Open the port (or, for ``dry_run``, the hex dump file), PING every servo (a missing one
-   raises :class:`~fps_qp.errors.CommError` naming it), write the return delay if
-   configured, READ the present positions, set the moving speed (never 0) and SYNC WRITE
-   the first goal before enabling torque, so that no servo jumps to a stale goal.
+   (:func:`~fps_qp.rig.trajectory.resample`; a rate outside 1..1000 Hz or too high for a
+   frame to move one tick, or more than ``MAX_FRAMES`` frames, is refused).
+3. Open ``rig_log.csv`` (a run directory that cannot be written stops here, before any
+   packet), then the port (or, for ``dry_run``, the hex dump file); PING every servo (a
+   missing one raises :class:`~fps_qp.errors.CommError` naming it), write the return delay
+   if configured, READ the present positions, set the moving speed (never 0) and SYNC
+   WRITE the first goal before enabling torque, so that no servo jumps to a stale goal
+   (:mod:`~fps_qp.rig.preparation`).
 4. If a servo stands away from the first pose, prepend an approach ramp at the speed limit
    (not in a dry run: nothing is read back there).
 5. Stream one SYNC WRITE of goal positions per frame and READ every servo's present
    position every ``read_every`` frames (the AX-12 has no sync read); after the last
    frame keep reading for ``settle_s`` so the log shows the servos arriving.
-6. Any fault stops the stream at once: Ctrl-C, a damaged (bad checksum) status, a status
-   with error bits, or a status still missing after ``retries`` re-sends. Nothing is sent
-   afterwards, except a broadcast torque-off when ``on_stop`` is ``torque_off`` (which
-   applies to every end of the stream, a completed one included). The log and the plot are
-   written either way and the result says why the stream stopped.
+6. Any fault stops the stream at once: Ctrl-C, SIGTERM or SIGHUP
+   (:mod:`~fps_qp.rig.signals`), a damaged (bad checksum) status, a status with error bits,
+   a status still missing after ``retries`` re-sends, a log that cannot be written (a full
+   disk). Nothing is sent afterwards, except a broadcast torque-off when ``on_stop`` is
+   ``torque_off`` (which applies to every end of the stream from the moving speed on, a
+   completed one included). The log is closed with every row sent so far, the plot is
+   written, and the result says why the stream stopped.
 """
 
 from __future__ import annotations
@@ -31,21 +36,20 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 
 from fps_qp.errors import CommError, ConfigError, ServoError
-from fps_qp.results import RIG_PLOT_PNG
-from fps_qp.rig.bus import Bus, HexDumpBus, SerialBus
+from fps_qp.results import RIG_PLOT_PNG, OutputError, record_files
+from fps_qp.rig.bus import Bus, HexDumpBus
 from fps_qp.rig.config import RigConfig, load_rig_config
 from fps_qp.rig.driver import Ax12Driver
-from fps_qp.rig.errors import ChecksumError, NoStatusError
+from fps_qp.rig.errors import ChecksumError, NoStatusError, RigLogError
 from fps_qp.rig.log import LOG_NAME, RigLog
 from fps_qp.rig.plot import plot_commanded_vs_measured
-from fps_qp.rig.protocol import BROADCAST_ID
-from fps_qp.rig.trajectory import check_trajectory, read_trajectory, resample
-from fps_qp.rig.units import TICK_RAD, speed_to_ticks
+from fps_qp.rig.preparation import Link, approach_ramp, prepare, torque_off
+from fps_qp.rig.signals import StopSignals, interruption_text
+from fps_qp.rig.trajectory import check_trajectory, frame_rate_problem, read_trajectory, resample
 
 __all__ = [
     "StopReason",
@@ -55,6 +59,7 @@ __all__ = [
     "PLOT_NAME",
     "TRAJECTORY_NAME",
     "approach_ramp",
+    "check_rate",
 ]
 
 TRAJECTORY_NAME = "trajectory.csv"
@@ -70,6 +75,7 @@ class StopReason(enum.Enum):
     SERVO_ERROR = "servo_error"
     NO_REPLY = "no_reply"
     COMM_ERROR = "comm_error"
+    LOG_ERROR = "log_error"
 
 
 @dataclass(frozen=True)
@@ -114,22 +120,6 @@ class PlayResult:
         return self.reason is StopReason.COMPLETED
 
 
-def approach_ramp(
-    start: np.ndarray, goal: np.ndarray, speed_limit: float, rate_hz: float
-) -> np.ndarray:
-    """Frames [rad] from ``start`` toward ``goal`` (exclusive) at most ``speed_limit`` apart.
-
-    Returns:
-        Shape (k, n); empty when every joint is within one tick of the goal.
-    """
-    delta = np.asarray(goal, dtype=float) - np.asarray(start, dtype=float)
-    largest = float(np.max(np.abs(delta))) if delta.size else 0.0
-    if largest <= TICK_RAD:
-        return np.zeros((0, delta.size))
-    k = math.ceil(largest / (speed_limit / rate_hz))
-    return start + np.outer(np.arange(k) / k, delta)
-
-
 def _reason_of(err: BaseException) -> StopReason:
     if isinstance(err, KeyboardInterrupt):
         return StopReason.INTERRUPTED
@@ -139,24 +129,22 @@ def _reason_of(err: BaseException) -> StopReason:
         return StopReason.SERVO_ERROR
     if isinstance(err, NoStatusError):
         return StopReason.NO_REPLY
+    if isinstance(err, RigLogError):
+        return StopReason.LOG_ERROR
     return StopReason.COMM_ERROR
 
 
-def _ping_all(driver: Ax12Driver, rig: RigConfig, where: str) -> None:
-    """PING every configured servo; raise one CommError naming all missing ones."""
-    missing = []
-    for servo_id in rig.ids:
-        try:
-            driver.ping(servo_id)
-        except NoStatusError:
-            missing.append(servo_id)
-    if missing:
-        ids = ", ".join(map(str, missing))
-        raise CommError(
-            f"servo(s) {ids} do not answer PING on {where} at {rig.baud_rate} bit/s "
-            f"({1 + rig.retries} attempt(s) each); nothing was moved. Check power, wiring and "
-            f"IDs (fps-qp rig scan --port ...)"
-        )
+def check_rate(rate_hz: float, rig: RigConfig, key: str = "rate_hz", file: str | None = None) -> float:
+    """``rate_hz`` [Hz] if the player can stream at it under the rig's speed limit.
+
+    Raises:
+        ConfigError: :func:`~fps_qp.rig.trajectory.frame_rate_problem` refuses it (named
+            ``key``, from ``file``).
+    """
+    problem = frame_rate_problem(rate_hz, rig.speed_limit)
+    if problem is not None:
+        raise ConfigError(key, problem, file)
+    return float(rate_hz)
 
 
 def play(
@@ -191,9 +179,13 @@ def play(
         plot: Write the PNG.
         on_frame: Called with the frame index before each frame is sent (a test hook). A
             KeyboardInterrupt, CommError or ServoError it raises stops the stream like the
-            corresponding fault; anything else propagates (after the log is closed).
+            corresponding fault; anything else propagates (after the stop: ``on_stop``
+            applied, the log closed).
         clock: Monotonic clock [s].
         sleep: Sleep function [s].
+
+    In the main thread, SIGTERM and SIGHUP stop the stream like Ctrl-C while the servos are
+    being prepared or streamed (:mod:`~fps_qp.rig.signals`).
 
     Returns:
         The :class:`PlayResult`; faults during the stream are reported there, not raised.
@@ -201,122 +193,55 @@ def play(
     Raises:
         ConfigError: Bad rig config or rate, no port, joint count mismatch, an angle out of
             the limits or the tick range (nothing is sent).
-        TrajectoryError: ``trajectory.csv`` missing or malformed.
+        TrajectoryError: ``trajectory.csv`` missing or malformed, or too long to play.
+        RigLogError: ``rig_log.csv`` cannot be written (nothing is sent).
         CommError: The port does not open, or a servo does not answer PING (nothing moved).
-        ServoError: A servo reports an error while being prepared (nothing moved).
+        ServoError: A servo reports an error while being prepared.
+        KeyboardInterrupt: Ctrl-C, SIGTERM or SIGHUP (a
+            :class:`~fps_qp.rig.signals.SignalInterrupt`) while the servos were prepared.
+        In the last two cases ``on_stop`` was applied if the moving speed had been sent.
     """
     rig = rig_config if isinstance(rig_config, RigConfig) else load_rig_config(rig_config)
-    rate = rig.rate_hz if rate_hz is None else float(rate_hz)
-    if not (math.isfinite(rate) and 0.0 < rate <= 1000.0):
-        raise ConfigError("rate_hz", f"must be in (0, 1000] Hz, got {rate_hz!r}")
+    if rate_hz is None:
+        rate = check_rate(rig.rate_hz, rig, "rate_hz", rig.source)
+    else:
+        rate = check_rate(float(rate_hz), rig)
     if not (math.isfinite(settle_s) and settle_s >= 0.0):
         raise ConfigError("settle_s", f"must be >= 0, got {settle_s!r}")
     run_dir = Path(run_dir)
     trajectory = read_trajectory(run_dir / TRAJECTORY_NAME)
     check_trajectory(trajectory, rig)
-    _, frames = resample(trajectory.t, trajectory.q, rate, rig.speed_limit)
+    _, frames = resample(trajectory.t, trajectory.q, rate, rig.speed_limit, file=trajectory.file)
 
     dry_path = None if dry_run is None else Path(dry_run)
-    link = _Link.open(bus, dry_path, port or rig.port, rig)
-    driver = Ax12Driver(link.bus)
-    try:
-        ramp, ticks, commanded = _prepare(driver, rig, frames, rate, link.where)
-    except BaseException:
-        link.close()
-        raise
-    log = RigLog(run_dir / LOG_NAME, trajectory.joint_names)
-    stream = _stream(driver, rig, ticks, commanded, log, link, rate=rate, settle_s=settle_s,
-                     on_frame=on_frame, clock=clock, sleep=sleep)
-    plot_path: Path | None = None
-    if plot:
-        title = (f"{run_dir.name}: commanded angles, dry run (nothing measured)" if dry_run is not None
-                 else f"{run_dir.name}: commanded vs measured ({stream.reason.value})")
-        plot_path = _plot(log, trajectory.joint_names, run_dir / PLOT_NAME, title)
+    log = RigLog(run_dir / LOG_NAME, trajectory.joint_names)   # before the first packet
+    with StopSignals() as signals:
+        link, driver, (ramp, ticks, commanded) = _connect(bus, dry_path, port or rig.port, rig, frames, rate,
+                                                          log, signals)
+        stream = _stream(driver, rig, ticks, commanded, log, link, signals, rate=rate, settle_s=settle_s,
+                         on_frame=on_frame, clock=clock, sleep=sleep)
+        plot_path = _plot(log, trajectory.joint_names, run_dir, stream, link.dry) if plot else None
+    _record(run_dir, [p for p in (log.path, plot_path) if p is not None])
     return _result(stream, rig, link, rate, len(ticks), len(ramp), log.path, plot_path, dry_path)
 
 
-@dataclass
-class _Link:
-    """The bus :func:`play` talks through, and what it must close: a bus it opened, a hex dump.
-
-    Attributes:
-        where: The bus as error messages name it: the device, or ``dry run``.
-    """
-
-    bus: Bus
-    dump: IO[str] | None
-    own_bus: bool
-    where: str
-
-    @classmethod
-    def open(cls, bus: Bus | None, dry_path: Path | None, device: str | None, rig: RigConfig) -> "_Link":
-        """``bus`` as given, else a hex dump to ``dry_path``, else the serial port ``device``."""
-        dump: IO[str] | None = None
-        own_bus = bus is None
-        if bus is None:
-            if dry_path is not None:
-                try:
-                    dump = dry_path.open("w", encoding="utf-8")
-                except OSError as err:
-                    why = f"cannot write {dry_path}: {err.strerror or err}"
-                    raise ConfigError("dry_run", why) from err
-                bus = HexDumpBus(dump)
-            elif device is None:
-                raise ConfigError("port", "no serial port: set 'port' in the rig config or pass --port",
-                                  rig.source)
-            else:
-                bus = SerialBus.open(device, rig.baud_rate, timeout_s=rig.timeout_s, retries=rig.retries)
-        where = "dry run" if isinstance(bus, HexDumpBus) else str(device or getattr(bus, "name", "bus"))
-        return cls(bus, dump, own_bus, where)
-
-    @property
-    def dry(self) -> bool:
-        """Packets go to a hex dump: nothing is read back, no clock is kept."""
-        return isinstance(self.bus, HexDumpBus)
-
-    def close(self) -> None:
-        if self.own_bus:
-            self.bus.close()
-        if self.dump is not None:
-            self.dump.close()
-
-
-def _prepare(driver: Ax12Driver, rig: RigConfig, frames: np.ndarray, rate: float,
-             where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Steps 3-4 of the module docstring: nothing moves until torque is enabled.
-
-    Returns:
-        The approach ramp [rad], every frame in ticks (ramp first) and the commanded angles
-        those ticks stand for [rad].
-    """
-    joint_map = rig.joint_map
-    _ping_all(driver, rig, where)
-    if rig.return_delay_us is not None:
-        for servo_id in rig.ids:
-            driver.set_return_delay(servo_id, rig.return_delay_us)
-    present = [driver.read_present_position(servo_id) for servo_id in rig.ids]
-    ramp = np.zeros((0, rig.n_joints))
-    if all(p is not None for p in present):
-        start = joint_map.to_radians(np.array(present, dtype=float))
-        safe = np.array([rig.safe_interval(j) for j in range(rig.n_joints)])
-        start = np.clip(start, safe[:, 0], safe[:, 1])
-        ramp = approach_ramp(start, frames[0], rig.speed_limit, rate)
-    all_frames = np.vstack([ramp, frames]) if len(ramp) else frames
-    ticks = joint_map.to_ticks(all_frames)
-    commanded = joint_map.to_radians(ticks)
-    speed_ticks = speed_to_ticks(rig.speed_limit)
-    for servo_id in rig.ids:
-        driver.set_moving_speed(servo_id, speed_ticks)
-    first_goal = dict(zip(rig.ids, (int(v) for v in ticks[0])))
-    driver.set_goal_positions(first_goal)
+def _connect(bus: Bus | None, dry_path: Path | None, device: str | None, rig: RigConfig, frames: np.ndarray,
+             rate: float, log: RigLog, signals: StopSignals
+             ) -> tuple[Link, Ax12Driver, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Open the link and prepare the servos (steps 3-4); on failure close both and remove the
+    log, which holds no frame yet."""
     try:
-        for servo_id in rig.ids:
-            driver.set_torque(servo_id, True)
+        link = Link.open(bus, dry_path, device, rig)
     except BaseException:
-        if rig.on_stop == "torque_off":
-            _torque_off(driver)   # the first goal went out: some servo may hold torque
+        log.discard()
         raise
-    return ramp, ticks, commanded
+    driver = Ax12Driver(link.bus)
+    try:
+        return link, driver, prepare(driver, rig, frames, rate, link.where, signals)
+    except BaseException:
+        link.close()
+        log.discard()
+        raise
 
 
 @dataclass
@@ -337,32 +262,37 @@ class _Stream:
 
 
 def _stream(driver: Ax12Driver, rig: RigConfig, ticks: np.ndarray, commanded: np.ndarray, log: RigLog,
-            link: _Link, *, rate: float, settle_s: float, on_frame: Callable[[int], None] | None,
-            clock: Callable[[], float], sleep: Callable[[float], None]) -> _Stream:
+            link: Link, signals: StopSignals, *, rate: float, settle_s: float,
+            on_frame: Callable[[int], None] | None, clock: Callable[[], float],
+            sleep: Callable[[float], None]) -> _Stream:
     """Steps 5-6 of the module docstring: stream the frames until done or a fault, then stop.
 
-    Whatever ends the stream, the last goal sent is logged, torque goes off if ``on_stop``
-    says so, and the link and the log are closed.
+    Whatever ends the stream (a bug in a hook included), torque goes off if ``on_stop`` says
+    so, the link is closed and the log is closed with the last goal sent; a signal during
+    this stop sequence is held back, and an error of the log or the dump is reported in the
+    result, never raised.
     """
     stream = _Stream()
     try:
-        _stream_frames(driver, rig, ticks, commanded, log, stream, rate=rate, settle_s=settle_s, dry=link.dry,
-                       on_frame=on_frame, clock=clock, sleep=sleep)
-    except (KeyboardInterrupt, CommError, ServoError) as err:
+        _stream_frames(driver, rig, ticks, commanded, log, stream, signals, rate=rate, settle_s=settle_s,
+                       dry=link.dry, on_frame=on_frame, clock=clock, sleep=sleep)
+    except (KeyboardInterrupt, CommError, ServoError, RigLogError) as err:
         stream.stop_error = err
         stream.reason = _reason_of(err)
     finally:
-        if stream.unlogged is not None:
-            log.row(*stream.unlogged, None)  # the goal went out; nothing was measured
+        signals.stop()
         if rig.on_stop == "torque_off":
-            _torque_off(driver)
-        link.close()
-        log.close()
+            torque_off(driver)
+        late_error = link.close()
+        late_error = log.finish(stream.unlogged) or late_error   # the goal went out; nothing was measured
+        if late_error is not None and stream.stop_error is None:
+            stream.stop_error = late_error
+            stream.reason = _reason_of(late_error)
     return stream
 
 
 def _stream_frames(driver: Ax12Driver, rig: RigConfig, ticks: np.ndarray, commanded: np.ndarray, log: RigLog,
-                   stream: _Stream, *, rate: float, settle_s: float, dry: bool,
+                   stream: _Stream, signals: StopSignals, *, rate: float, settle_s: float, dry: bool,
                    on_frame: Callable[[int], None] | None, clock: Callable[[], float],
                    sleep: Callable[[float], None]) -> None:
     """One goal frame per period, with read-backs, then the settling reads; a fault
@@ -394,29 +324,42 @@ def _stream_frames(driver: Ax12Driver, rig: RigConfig, ticks: np.ndarray, comman
                 deadline = now
         t_row = (clock() - start_time) if not dry else k * period
         index = min(k, n_frames - 1)
-        if k < n_frames:
-            driver.set_goal_positions(dict(zip(rig.ids, (int(v) for v in ticks[k]))))
-            stream.sent += 1
-            stream.send_times.append(t_row)
-        stream.unlogged = (t_row, commanded[index])
+        with signals.critical():   # a goal sent is a goal counted, then logged
+            if k < n_frames:
+                driver.set_goal_positions(dict(zip(rig.ids, (int(v) for v in ticks[k]))))
+                stream.sent += 1
+                stream.send_times.append(t_row)
+            stream.unlogged = (t_row, commanded[index])
         measured = read_back(k)
         if measured is not None:
             stream.last_error = float(np.max(np.abs(measured - commanded[index])))
-        log.row(t_row, commanded[index], measured)
-        stream.unlogged = None
+        with signals.critical():
+            stream.unlogged, row = None, stream.unlogged
+            log.row(*row, measured)
         deadline += period
 
 
-def _plot(log: RigLog, joint_names: Sequence[str], path: Path, title: str) -> Path | None:
+def _record(run_dir: Path, written: Sequence[Path]) -> None:
+    """List the log and the figure in the run folder's manifest, so that a later run there
+    may remove them (a manifest that cannot be written costs only that)."""
+    try:
+        record_files(run_dir, [p.name for p in written])
+    except OutputError:
+        pass
+
+
+def _plot(log: RigLog, joint_names: Sequence[str], run_dir: Path, stream: _Stream, dry: bool) -> Path | None:
     """The commanded-vs-measured figure, or None when it cannot be written."""
+    title = (f"{run_dir.name}: commanded angles, dry run (nothing measured)" if dry
+             else f"{run_dir.name}: commanded vs measured ({stream.reason.value})")
     t_arr, cmd_arr, meas_arr = log.arrays()
     try:
-        return plot_commanded_vs_measured(t_arr, cmd_arr, meas_arr, joint_names, path, title=title)
+        return plot_commanded_vs_measured(t_arr, cmd_arr, meas_arr, joint_names, run_dir / PLOT_NAME, title=title)
     except OSError:
         return None  # the log is what matters; a full disk must not hide the result
 
 
-def _result(stream: _Stream, rig: RigConfig, link: _Link, rate: float, n_frames: int, ramp_frames: int,
+def _result(stream: _Stream, rig: RigConfig, link: Link, rate: float, n_frames: int, ramp_frames: int,
             log_path: Path, plot_path: Path | None, dry_path: Path | None) -> PlayResult:
     """The :class:`PlayResult` of a stream: timing from the send times, one line for humans."""
     send_times = stream.send_times
@@ -450,13 +393,6 @@ def _message(stream: _Stream, n_frames: int, rate: float, duration: float, achie
     if stream.stop_error is None:
         return (f"played {stream.sent}/{n_frames} frames in {duration:.2f} s "
                 f"({achieved:.1f} frames/s); {after}")
-    what = "interrupted (Ctrl-C)" if stream.reason is StopReason.INTERRUPTED else str(stream.stop_error)
+    error = stream.stop_error
+    what = interruption_text(error) if isinstance(error, KeyboardInterrupt) else str(error)
     return f"stopped after {stream.sent}/{n_frames} frames: {what}; {after}"
-
-
-def _torque_off(driver: Ax12Driver) -> None:
-    """Broadcast torque off; a failing port must not hide the original fault."""
-    try:
-        driver.set_torque(BROADCAST_ID, False)
-    except CommError:
-        pass

@@ -6,9 +6,13 @@ is in seconds.
 
 Resampling runs in two steps. First time is *stretched*: each segment between two rows
 lasts at least ``max_j |dq_j| / speed_limit``, so no joint moves faster than the limit.
-Then the stretched, piecewise-linear trajectory is sampled at the frame rate. Within a
-segment every joint moves at a constant speed no greater than the limit, so two frames
-``1/rate`` apart never differ by more than ``speed_limit / rate`` on any joint.
+Then the stretched, piecewise-linear trajectory is sampled at the frame rate. The goals
+sent are whole ticks, so the stretch uses the largest whole number of ticks per frame
+within the limit (:func:`~fps_qp.rig.units.ticks_per_frame`): within a segment every joint
+moves at a constant speed that keeps each step between frames below that many ticks, and
+the rounded goals of two frames never differ by more than ``speed_limit / rate`` on any
+joint. A rate at which a frame could not move one tick is refused, and so is a trajectory
+that would resample to more than :data:`MAX_FRAMES` frames.
 """
 
 from __future__ import annotations
@@ -23,8 +27,13 @@ import numpy as np
 from fps_qp.errors import ConfigError
 from fps_qp.rig.config import RigConfig
 from fps_qp.rig.errors import TrajectoryError
+from fps_qp.rig.units import MAX_RATE_HZ, MIN_RATE_HZ, frame_rate_problem, frame_step_limit
 
-__all__ = ["Trajectory", "read_trajectory", "check_trajectory", "resample", "stretch_times"]
+__all__ = ["Trajectory", "read_trajectory", "check_trajectory", "resample", "stretch_times",
+           "frame_rate_problem", "MAX_FRAMES", "MIN_RATE_HZ", "MAX_RATE_HZ"]
+
+MAX_FRAMES = 360_000
+"""Most frames a trajectory may resample to (two hours at 50 Hz, six minutes at 1 kHz)."""
 
 _LEADING = ("iteration", "t", "waypoint")
 _TRAILING = ("ee_x", "ee_y")
@@ -159,25 +168,39 @@ def stretch_times(t: np.ndarray, q: np.ndarray, speed_limit: float) -> np.ndarra
 
 
 def resample(
-    t: np.ndarray, q: np.ndarray, rate_hz: float, speed_limit: float
+    t: np.ndarray, q: np.ndarray, rate_hz: float, speed_limit: float, *, file: str = "trajectory.csv"
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Frames at ``rate_hz`` [Hz] along the stretched trajectory.
+    """Frames at ``rate_hz`` [Hz] along the stretched trajectory (module docstring).
 
     Args:
         t: Row times [s], shape (m,), non-decreasing.
         q: Joint angles [rad], shape (m, n).
         rate_hz: Frame rate [Hz].
         speed_limit: Joint speed limit [rad/s].
+        file: The trajectory's file, for messages.
 
     Returns:
         ``(frame_times, frames)``: times [s] from 0, shape (k,), and angles [rad],
-        shape (k, n). The first frame is the first row, the last frame the last row.
+        shape (k, n). The first frame is the first row, the last frame the last row; the
+        ticks of two consecutive frames differ by at most ``ticks_per_frame`` on every joint.
+
+    Raises:
+        ConfigError: ``rate_hz`` is refused by :func:`frame_rate_problem`.
+        TrajectoryError: More than :data:`MAX_FRAMES` frames (nothing is allocated).
     """
+    problem = frame_rate_problem(rate_hz, speed_limit)
+    if problem is not None:
+        raise ConfigError("rate_hz", problem)
     q = np.asarray(q, dtype=float)
-    s = stretch_times(t, q, speed_limit)
+    s = stretch_times(t, q, frame_step_limit(speed_limit, rate_hz) * rate_hz)
     total = float(s[-1]) if len(s) else 0.0
     period = 1.0 / rate_hz
-    k = int(math.floor(total / period + 1e-9))
+    count = total / period
+    if not (math.isfinite(count) and count < MAX_FRAMES):
+        raise TrajectoryError(file, f"it would last {total:.4g} s at the speed limit, {count:.4g} frames at "
+                              f"{rate_hz:g} Hz; at most {MAX_FRAMES:,} frames can be played "
+                              f"({MAX_FRAMES / rate_hz / 60:.4g} min at {rate_hz:g} Hz): split it, or check its t column")
+    k = int(math.floor(count + 1e-9))
     times = np.arange(k + 1) * period
     if total - times[-1] > 1e-9:
         times = np.append(times, total)

@@ -11,6 +11,12 @@ A joint of the arm maps to its servo through a direction sign and a zero offset:
     ticks       = 512 + servo_angle / TICK_RAD
 
 so ``offset`` is the servo angle at which the joint reads zero.
+
+A stream of goal frames at ``rate`` [Hz] under a joint speed limit [rad/s] may move a joint
+by a whole number of ticks per frame, at most ``speed_limit / rate``:
+:func:`ticks_per_frame`. The resampled trajectory keeps every step between frames strictly
+below that many ticks (:func:`frame_step_limit`), so that the rounded goals never differ
+by more: two angles less than ``m`` ticks apart round to ticks at most ``m`` apart.
 """
 
 from __future__ import annotations
@@ -36,6 +42,11 @@ __all__ = [
     "ticks_to_servo_angle",
     "speed_to_ticks",
     "ticks_to_speed",
+    "ticks_per_frame",
+    "frame_step_limit",
+    "frame_rate_problem",
+    "MIN_RATE_HZ",
+    "MAX_RATE_HZ",
     "JointMap",
 ]
 
@@ -54,6 +65,10 @@ SPEED_TICK_RAD_S = SPEED_TICK_RPM * 2.0 * math.pi / 60.0
 SPEED_TICK_MAX = 1023
 MAX_SPEED_RAD_S = SPEED_TICK_MAX * SPEED_TICK_RAD_S
 """Largest speed the moving-speed register can ask for [rad/s] (about 11.9)."""
+MIN_RATE_HZ = 1.0
+"""Lowest frame rate of a goal stream [Hz]: slower, the servos would cut across the path."""
+MAX_RATE_HZ = 1000.0
+"""Highest frame rate of a goal stream [Hz]."""
 
 
 def servo_angle_to_ticks(servo_angle: float | np.ndarray) -> float | np.ndarray:
@@ -83,6 +98,43 @@ def speed_to_ticks(speed: float) -> int:
 def ticks_to_speed(ticks: int) -> float:
     """Moving-speed register value to speed [rad/s] (0, "full speed", maps to the maximum)."""
     return (ticks if ticks > 0 else SPEED_TICK_MAX) * SPEED_TICK_RAD_S
+
+
+def ticks_per_frame(speed_limit: float, rate_hz: float) -> int:
+    """The whole ticks a joint may move from one goal frame to the next (module docstring).
+
+    Args:
+        speed_limit: Joint speed limit [rad/s], > 0.
+        rate_hz: Frame rate [Hz], > 0.
+
+    Returns:
+        ``floor(speed_limit / rate_hz / TICK_RAD)``; 0 when a frame may not move a joint
+        by even one tick.
+    """
+    return int(math.floor(speed_limit / rate_hz / TICK_RAD * (1.0 + 1e-12)))
+
+
+def frame_rate_problem(rate_hz: float, speed_limit: float) -> str | None:
+    """Why frames cannot be streamed at ``rate_hz`` [Hz] under ``speed_limit`` [rad/s], or None.
+
+    The rate must lie in ``[MIN_RATE_HZ, MAX_RATE_HZ]`` and let a frame move a joint by at
+    least one tick (:func:`ticks_per_frame`).
+    """
+    if not (math.isfinite(rate_hz) and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
+        return f"must be in [{MIN_RATE_HZ:g}, {MAX_RATE_HZ:g}] Hz, got {float(rate_hz)!r}"
+    if ticks_per_frame(speed_limit, rate_hz) < 1:
+        highest = math.floor(speed_limit / TICK_RAD)
+        return (f"at {rate_hz:g} Hz a frame may move a joint by at most speed_limit_rad_s / rate = "
+                f"{speed_limit / rate_hz * 1e3:.3g} mrad, less than one tick ({TICK_RAD * 1e3:.3f} mrad), so "
+                f"no frame could move; at {speed_limit:g} rad/s the rate may be at most {highest:g} Hz")
+    return None
+
+
+def frame_step_limit(speed_limit: float, rate_hz: float) -> float:
+    """The largest joint step [rad] between two frames that keeps the rounded goals within
+    :func:`ticks_per_frame` ticks of each other: that many ticks, minus a hair for rounding.
+    """
+    return ticks_per_frame(speed_limit, rate_hz) * TICK_RAD * (1.0 - 1e-9)
 
 
 @dataclass(frozen=True)
