@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import fps_qp
@@ -34,3 +35,16 @@ def test_plot_command_and_missing_trajectory(run_dir, tmp_path, capsys):
     assert all((tmp_path / "figs" / name).stat().st_size > 0 for name in RUN_FIGURES)
     assert main(["plot", str(tmp_path)]) == 2
     assert "no result.json" in capsys.readouterr().err
+
+
+def test_titles_count_joints_and_the_base_is_the_root(run_dir):
+    from fps_qp.plots.run_figures import _FIGURES, _Run, _fps_rule
+
+    run = _Run.read(run_dir)
+    assert run.label.startswith("FPS / ") and " 5 joints: reached" in run.label and "links" not in run.label
+    np.testing.assert_allclose(run.root, [0.0, 0.0, 0.0])
+    fig = _FIGURES["arm_snapshots.png"](run)
+    assert "5 joints" in fig.axes[0].get_title()
+    error = _FIGURES["tip_error.png"](run)
+    scale_legend = error.axes[1].get_legend().get_texts()[0].get_text()
+    assert scale_legend == f"FPS scale ({_fps_rule(run.config.fps)})"

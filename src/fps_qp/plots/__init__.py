@@ -20,7 +20,7 @@ The modules:
   figure functions, arrays (metres, radians, seconds) in, a matplotlib Figure out;
 * :mod:`~fps_qp.plots.views`: the drawing of obstacles, paths and arms, once for 2-D and
   3-D axes; :mod:`~fps_qp.plots.drawing` checks what an arm view draws;
-* :mod:`~fps_qp.plots.comparison`: the bar charts of ``fps-qp compare``.
+* :mod:`~fps_qp.plots.comparison`: the charts of ``fps-qp compare`` (bars from 0, or dots on a log axis).
 
 matplotlib is imported when a figure is drawn, not when this package is.
 """

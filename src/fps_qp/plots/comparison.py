@@ -1,9 +1,17 @@
-"""Bar charts of a comparison (``fps-qp compare``): per table, one figure per time metric.
+"""Charts of a comparison (``fps-qp compare``): per table, one figure per time metric.
 
-One panel per column value (an arm, say: their times differ by orders of magnitude), the
-other axes' combinations (d0) along x, one bar per row (method); the bar is the median over
-the runs that reached the goal, the whisker the spread of the summary, a red cross marks a
-cell where every run failed. A control run shares its FPS row's colour, hatched.
+One panel per column value (an arm, say), the other axes' combinations (d0) along x, one
+mark per row (method): the median over the runs that reached the goal, with a whisker for
+the spread of the summary and its value written above it; a red cross marks a cell where
+every run failed. Every panel of a figure shows the same value range, so that marks can be
+compared across panels. Two forms, chosen per figure:
+
+* bars on a linear axis from 0 (bar length is the value) when the medians lie within a
+  factor of 10 of each other;
+* a dot plot on a log axis (markers, no bars: a bar's length on a log axis means nothing)
+  when they span more.
+
+A control run shares its FPS row's colour, hatched (bars) or hollow (dots).
 """
 
 from __future__ import annotations
@@ -11,114 +19,163 @@ from __future__ import annotations
 import re
 import textwrap
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 from .style import colormap, new_figure, save
 
-__all__ = ["plot_comparison", "CHART_METRICS"]
+__all__ = ["plot_comparison", "CHART_METRICS", "LOG_SPAN"]
 
-#: The metrics drawn as bar charts (the others are only in the summary's tables).
+#: The metrics drawn as charts (the others are only in the summary's tables).
 CHART_METRICS = ("wall_time_s", "iterations", "time_per_iteration_s")
+#: Largest ratio of the medians of one figure drawn as linear bars; past it, a log dot plot.
+LOG_SPAN = 10.0
 _DPI = 120
 
 
+class _Mark(NamedTuple):
+    """One cell of a panel: where it goes, how it looks, its statistics (None: all failed)."""
+
+    x: float
+    width: float
+    row_key: tuple[str, str]
+    color: Any
+    stats: Any
+
+
 def plot_comparison(spec, rows: list[Mapping[str, Any]], out_dir: str | Path) -> list[Path]:
-    """Write the bar charts of a comparison (module docstring) and return their paths.
+    """Write the charts of a comparison (module docstring) and return their paths.
 
     Args:
         spec: The :class:`fps_qp.harness.spec.CompareSpec`.
         rows: The rows of ``runs.csv`` (as :func:`fps_qp.harness.records.read_runs_csv` reads them).
         out_dir: Where the PNGs go: ``<spec name>[_<table>]_<metric>.png``.
     """
-    from ..harness.summary import table_blocks
-
     out = Path(out_dir)
     paths = []
+    for stem, fig in comparison_figures(spec, rows):
+        paths.append(save(fig, out / f"{stem}.png", dpi=_DPI))
+    return paths
+
+
+def comparison_figures(spec, rows: list[Mapping[str, Any]]) -> list[tuple[str, Any]]:
+    """The figures :func:`plot_comparison` writes, with their file stems, not written."""
+    from ..harness.summary import table_blocks
+
+    figures = []
     for t_index, table in enumerate(spec.tables, start=1):
         blocks = table_blocks(spec, table, list(rows))
         if not blocks:
             continue
+        stem = f"{_slug(spec.name)}_{t_index}" if len(spec.tables) > 1 else _slug(spec.name)
         for metric in [m for m in table.metrics if m in CHART_METRICS]:
-            stem = f"{_slug(spec.name)}_{t_index}" if len(spec.tables) > 1 else _slug(spec.name)
-            paths.append(save(_metric_chart(spec, table, blocks, metric), out / f"{stem}_{metric}.png", dpi=_DPI))
-    return paths
+            figures.append((f"{stem}_{metric}", _metric_chart(spec, table, blocks, metric)))
+    return figures
 
 
 def _metric_chart(spec, table, blocks: list, metric: str):
-    """One figure: a panel per column of the table, a group of bars per block."""
+    """One figure: a panel per column of the table, a group of marks per block."""
     from ..harness.spec import METRICS
     from ..harness.summary import row_label
 
     row_keys = list(dict.fromkeys(rk for b in blocks for rk in b.rows))
     columns = blocks[0].columns
+    panels = [_marks(spec, blocks, row_keys, column, metric) for column in columns]
+    stats = [m.stats for marks in panels for m in marks if m.stats is not None]
+    medians = [s.median for s in stats if s.median > 0]
+    log = bool(medians) and max(medians) > LOG_SPAN * min(medians)
     panel_in = max(4.0, 1.0 + 0.3 * len(row_keys) * len(blocks), 1.3 * len(blocks))
     fig = new_figure(min(panel_in * len(columns) + 3.0, 18), 5.0)
-    axes = fig.subplots(1, len(columns), squeeze=False)[0]
+    axes = fig.subplots(1, len(columns), squeeze=False, sharey=True)[0]
     legend: dict[str, Any] = {}
-    for ax, column in zip(axes, columns):
-        _panel(ax, spec, blocks, row_keys, column, metric, legend)
+    for ax, column, marks in zip(axes, columns, panels):
+        for mark in marks:
+            _draw_mark(ax, mark, log, legend)
+        _frame_panel(ax, blocks, METRICS[metric].title, log)
         ax.set_title(f"{table.columns} = {column}" if column is not None else "", fontsize=10)
+    _value_range(axes[0], stats, log)
     order = [row_label(rk) for rk in row_keys if row_label(rk) in legend]
     order += [k for k in legend if k not in order]
     fig.legend([legend[k] for k in order], order, loc="outside right center", fontsize=8)
-    fig.suptitle(f"{spec.name}: {METRICS[metric].title} (median, whisker = "
-                 f"{'quartiles' if spec.spread == 'iqr' else 'min-max'})", fontsize=11)
+    form = "dots on a log axis" if log else "bars from 0"
+    fig.suptitle(f"{spec.name}: {METRICS[metric].title} (median, {form}; whisker = "
+                 f"{'quartiles' if spec.spread == 'iqr' else 'min-max'}; n/m = runs reached of m)", fontsize=11)
     return fig
 
 
-def _panel(ax, spec, blocks: list, row_keys: list, column, metric: str, legend: dict[str, Any]) -> None:
-    """The bars of one column: a group per block, a bar per row key."""
-    from ..harness.spec import METRICS
+def _marks(spec, blocks: list, row_keys: list, column, metric: str) -> list[_Mark]:
+    """The marks of one column: a group per block, one per row key that has runs there."""
+    from ..harness.summary import metric_values, statistics
 
     cmap = colormap("tab10")
     base_labels = list(dict.fromkeys(rk[0] for rk in row_keys))
     width = 0.8 / len(row_keys)
-    heights: list[float] = []
+    marks = []
     for r_index, rk in enumerate(row_keys):
-        style = dict(color=cmap(base_labels.index(rk[0]) % 10), hatch="///" if rk[1] else None)
+        color = cmap(base_labels.index(rk[0]) % 10)
         for g_index, block in enumerate(blocks):
             runs = block.cells.get((rk, column), [])
             if runs:
-                x = g_index - 0.4 + width * (r_index + 0.5)
-                height = _bar(ax, x, width, runs, spec, metric, rk, style, legend)
-                heights += [] if height is None else [height]
+                reached = sum(r["status"] == "reached" for r in runs)
+                stats = statistics(metric_values(runs, metric), reached, len(runs), spread=spec.spread)
+                marks.append(_Mark(g_index - 0.4 + width * (r_index + 0.5), width, rk, color, stats))
+    return marks
+
+
+def _draw_mark(ax, mark: _Mark, log: bool, legend: dict[str, Any]) -> None:
+    """A bar (linear) or a dot (log) with its whisker and value label, or a failure cross."""
+    from matplotlib.patches import Patch
+
+    from ..harness.summary import format_number, row_label
+
+    control = bool(mark.row_key[1])
+    label, s = row_label(mark.row_key), mark.stats
+    if s is None:   # at the foot of the axes, whatever its scale
+        ax.plot(mark.x, 0, "x", color=mark.color, ms=10, mew=3, clip_on=False, zorder=5,
+                transform=ax.get_xaxis_transform())
+        legend.setdefault(label, Patch(facecolor=mark.color, hatch="///" if control else None, edgecolor="white"))
+        legend.setdefault("x = every run failed", ax.plot([], [], "x", color="black", ms=9, mew=2.5, ls="none")[0])
+        return
+    yerr = [[s.median - s.low], [s.high - s.median]]
+    if log:
+        handle = ax.errorbar(mark.x, s.median, yerr=yerr, fmt="o", ms=7, color=mark.color, mec=mark.color,
+                             mfc="white" if control else mark.color, mew=1.8, ecolor="black", elinewidth=1,
+                             capsize=2, zorder=4)[0]
+    else:
+        handle = ax.bar(mark.x, s.median, mark.width, color=mark.color, hatch="///" if control else None,
+                        edgecolor="white", lw=0.5)
+        ax.errorbar(mark.x, s.median, yerr=yerr, color="black", lw=1, capsize=2)
+    legend.setdefault(label, handle)
+    text = format_number(s.median) + (f" ({s.reached}/{s.total})" if s.reached < s.total else "")
+    ax.annotate(text, (mark.x, s.high), xytext=(0, 6 if log else 2), textcoords="offset points", ha="center", va="bottom",
+                rotation=90, fontsize=7, gid="value-label")
+
+
+def _frame_panel(ax, blocks: list, title: str, log: bool) -> None:
+    """Group names along x, the metric's name along y, the grid."""
     group_names = ["\n".join(textwrap.fill(v, 18) for v in b.split.values()) or "all" for b in blocks]
     ax.set_xticks(range(len(blocks)), group_names, fontsize=8 if len(blocks) > 2 else 10)
+    ax.set_xlim(-0.5, len(blocks) - 0.5)
     split_names = ", ".join(k for k in blocks[0].split)
     if split_names:
         ax.set_xlabel(split_names)
-    ax.set_ylabel(METRICS[metric].title)
-    ax.grid(axis="y", alpha=0.3)
-    positive = [h for h in heights if h > 0]
-    if positive and max(positive) > 10 * min(positive):
-        # bars that differ by orders of magnitude: a log axis keeps the small ones readable
+    ax.set_ylabel(title + (" (log scale)" if log else ""))
+    ax.yaxis.set_tick_params(labelleft=True)
+    ax.grid(axis="y", alpha=0.3, which="both" if log else "major")
+    for edge in range(1, len(blocks)):
+        ax.axvline(edge - 0.5, color="0.85", lw=0.8, zorder=0)
+
+
+def _value_range(ax, stats: list, log: bool) -> None:
+    """The value axis every panel shares (``sharey``): from 0 for bars, the decades for dots,
+    with room above the highest whisker for its label."""
+    highs = [s.high for s in stats]
+    if log:
         ax.set_yscale("log")
-        ax.set_ylabel(METRICS[metric].title + " (log scale)")
+        lows = [s.low for s in stats if s.low > 0]
+        if lows:
+            ax.set_ylim(min(lows) / 1.6, max(highs) * 4.0)
     else:
-        ax.set_ylim(bottom=0)
-
-
-def _bar(ax, x: float, width: float, runs: list, spec, metric: str, row_key, style: dict,
-         legend: dict[str, Any]) -> float | None:
-    """One bar (median, whisker, ``reached/runs`` when some failed) or a cross; its height."""
-    from matplotlib.patches import Patch
-
-    from ..harness.summary import metric_values, row_label, statistics
-
-    reached = sum(r["status"] == "reached" for r in runs)
-    stats = statistics(metric_values(runs, metric), reached, len(runs), spread=spec.spread)
-    if stats is None:
-        ax.plot(x, 0, "x", color=style["color"], ms=10, mew=3, clip_on=False, zorder=5)
-        legend.setdefault(row_label(row_key), Patch(facecolor=style["color"], hatch=style["hatch"], edgecolor="white"))
-        legend.setdefault("x = every run failed", ax.plot([], [], "x", color="black", ms=9, mew=2.5, ls="none")[0])
-        return None
-    bar = ax.bar(x, stats.median, width, edgecolor="white", lw=0.5, **style)
-    legend.setdefault(row_label(row_key), bar)
-    ax.errorbar(x, stats.median, yerr=[[stats.median - stats.low], [stats.high - stats.median]],
-                color="black", lw=1, capsize=2)
-    if reached < len(runs):
-        ax.text(x, stats.high, f"{reached}/{len(runs)}", ha="center", va="bottom", fontsize=7)
-    return stats.median
+        ax.set_ylim(0, max(highs) * 1.25 if highs and max(highs) > 0 else 1.0)
 
 
 def _slug(text: str) -> str:

@@ -22,7 +22,7 @@ from ..errors import FpsQpError
 from ..results import RUN_FIGURES, RUN_FIGURES_3D, RunRecord, check_output_dir, read_run, write_files
 from .style import save, snapshot_picks
 
-__all__ = ["plot_run", "add_subcommands"]
+__all__ = ["plot_run", "add_subcommands", "robot_root"]
 
 _SNAPSHOTS = 8
 
@@ -47,10 +47,10 @@ class _Run:
 
     @property
     def label(self) -> str:
-        """``FPS / daqp, 5 links: reached (reason)``: the second line of every title."""
+        """``FPS / daqp, 5 joints: reached (reason)``: the second line of every title."""
         doc = self.record.doc
         reason = f" ({doc['reason_code']})" if doc["reason_code"] else ""
-        return f"{doc['method'].upper()} / {doc['solver']}, {self.robot.n} links: {doc['status']}{reason}"
+        return f"{doc['method'].upper()} / {doc['solver']}, {self.robot.n} joints: {doc['status']}{reason}"
 
     @property
     def goal(self) -> np.ndarray:
@@ -61,10 +61,28 @@ class _Run:
         value = self.record.doc.get("min_clearance_m") if clearance else None
         return f"{head}\n{self.label}" + (f", min clearance {value * 1000:.1f} mm" if value is not None else "")
 
+    @property
+    def root(self) -> np.ndarray:
+        """Where the base is drawn: :func:`robot_root`."""
+        return robot_root(self.robot, self.record.q[0])
+
     def snapshots(self) -> tuple[list[np.ndarray], np.ndarray]:
         """The arm's joint points [m] at up to 8 instants, first and last included, and their times [s]."""
         picks = snapshot_picks(len(self.record.t), _SNAPSHOTS)
         return [self.robot.state(self.record.q[k]).joint_points for k in picks], self.record.t[picks]
+
+
+def robot_root(robot, q: np.ndarray) -> np.ndarray:
+    """The robot's root [m], where its base stands: the origin of the first joint's parent
+    frame (the chain's world origin; the floor under a Panda), not the first joint (a
+    Panda's is 0.333 m above its base).
+
+    Args:
+        robot: A :class:`fps_qp.robot.Robot`.
+        q: A joint configuration [rad], shape (n,) (the root does not move with it).
+    """
+    robot.state(q)   # forward kinematics: fills data.oMi
+    return np.array(robot.data.oMi[robot.model.parents[1]].translation, dtype=float)
 
 
 def _field(run: _Run):
@@ -92,7 +110,7 @@ def _arm_2d(run: _Run):
     from .arm import arm_figure_2d
 
     frames, times = run.snapshots()
-    return arm_figure_2d(frames, run.scene, path=run.record.path_position, goal=run.goal, base=frames[0][0],
+    return arm_figure_2d(frames, run.scene, path=run.record.path_position, goal=run.goal, base=run.root,
                          trajectory_tip=run.record.tip_position, times=times,
                          influence=run.scene.obstacle_influence, reach=run.robot.reach,
                          link_radii=run.robot.link_radii,
@@ -104,7 +122,7 @@ def _arm_3d(run: _Run):
 
     frames, times = run.snapshots()
     return arm_figure_3d(frames, run.scene, path=run.record.path_position, goal=run.goal,
-                         link_radii=run.robot.link_radii, base=frames[0][0], trajectory_tip=run.record.tip_position,
+                         link_radii=run.robot.link_radii, base=run.root, trajectory_tip=run.record.tip_position,
                          times=times, influence=run.scene.obstacle_influence,
                          title=run.title("Arm snapshots", clearance=True))
 
@@ -130,13 +148,23 @@ def _error(run: _Run):
     if record.fps_weights is not None:
         settings = run.config.fps
         fps = ScaleTrace(record.fps_weights[:, 0] * run.config.controller.dt, record.fps_weights[:, 2],
-                         (settings.scale_min, settings.scale_max),
-                         f"FPS: weight of {', '.join(settings.tasks)} = base weight x scale (dotted: its "
-                         f"bounds); when slow: {settings.when_slow}, max_count {settings.max_count}, "
-                         f"min_count {settings.min_count}")
+                         (settings.scale_min, settings.scale_max), _fps_note(settings), _fps_rule(settings))
     return tip_error_figure(record.t, np.linalg.norm(tip - run.goal, axis=1),
                             tolerance_m=run.config.controller.tolerance, waypoint_error_m=waypoint, fps=fps, log=True,
                             title=run.title("End-effector error"))
+
+
+def _fps_rule(settings) -> str:
+    """The direction of the configured rule: ``literal rule: down when slow, up when fast``."""
+    if settings.when_slow == "decrease":
+        return "literal rule: down when slow, up when fast"
+    return "raise-W rule: up when slow, down when fast"
+
+
+def _fps_note(settings) -> str:
+    """The FPS panel's title: what the scale multiplies, and when a waypoint counts as slow or fast."""
+    return (f"FPS: weight of {', '.join(settings.tasks)} = base weight x scale (dotted: bounds); slow: "
+            f"> {settings.max_count} iterations on a waypoint, fast: < {settings.min_count}")
 
 
 _FIGURES: dict[str, Callable[[_Run], Any]] = {

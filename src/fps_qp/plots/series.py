@@ -36,12 +36,15 @@ class ScaleTrace:
         scale: The scale from then on, shape (c,).
         bounds: ``(scale_min, scale_max)``: dotted lines.
         note: What the scale multiplies and the scheduler's settings: the panel's title.
+        rule: The direction of the configured rule (``literal rule: down when slow, up when
+            fast``): the legend of the scale, so that a reader knows which way it moves.
     """
 
     time_s: np.ndarray
     scale: np.ndarray
     bounds: tuple[float, float]
     note: str = ""
+    rule: str = ""
 
 
 def joint_angles_figure(time_s: np.ndarray, q_rad: np.ndarray, joint_names: Sequence[str], *,
@@ -195,7 +198,9 @@ def _scale_panel(ax, t: np.ndarray, fps: ScaleTrace) -> None:
     change_t, scale = np.asarray(fps.time_s, dtype=float), np.asarray(fps.scale, dtype=float)
     times = np.concatenate([[t[0]], change_t, [t[-1]]])
     scales = np.concatenate([[1.0], scale, [scale[-1] if scale.size else 1.0]])
-    ax.step(times, scales, where="post", color="tab:green")[0].set_gid("fps-scale")
+    line = ax.step(times, scales, where="post", color="tab:green",
+                   label="FPS scale" + (f" ({fps.rule})" if fps.rule else ""))[0]
+    line.set_gid("fps-scale")
     low, high = fps.bounds
     for bound in (low, high):
         ax.axhline(bound, color="0.5", ls=":", lw=1)
@@ -203,6 +208,7 @@ def _scale_panel(ax, t: np.ndarray, fps: ScaleTrace) -> None:
     ax.set_ylim(low / 1.5, high * 1.5)
     ax.set_ylabel("FPS scale (log)")
     ax.set_title(fps.note, fontsize=9)
+    ax.legend(handles=[line], fontsize=8, loc="best", framealpha=0.9)
     ax.grid(alpha=0.3)
 
 

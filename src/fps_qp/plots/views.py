@@ -214,14 +214,20 @@ def draw_snapshots(view: View, arm: ArmDrawing, fade: bool) -> None:
                       alpha=alpha, zorder=3.5, solid_capstyle="round")
 
 
+#: Drawing order of the planned path and the tip's trace: the trace (solid) over the path
+#: (dashed, wider, over a white halo), so that where the tip follows the path the red dashes
+#: show on both sides of the trace.
+PATH_ZORDER, TIP_ZORDER = 5.0, 5.5
+
+
 def draw_path(view: View, path: np.ndarray | None, legend: Legend | None = None, label: str | None = None) -> None:
     """The planned tip path, dashed red over a white halo (it shows on any background)."""
     if path is None or not len(path):
         return
     from matplotlib.patheffects import Normal, Stroke
 
-    lw = 1.4 * view.scale
-    h = view.line(path, "--", "path", color=PATH_COLOR, lw=lw, zorder=5,
+    lw = 2.2 * view.scale
+    h = view.line(path, "--", "path", color=PATH_COLOR, lw=lw, zorder=PATH_ZORDER, dashes=(3, 2),
                   path_effects=[Stroke(linewidth=lw + 1.6, foreground="white"), Normal()])
     if legend is not None:
         legend.setdefault(label or f"planned path ({len(path)} waypoints)", h)
@@ -229,10 +235,11 @@ def draw_path(view: View, path: np.ndarray | None, legend: Legend | None = None,
 
 def draw_markers(view: View, start: np.ndarray, goal: np.ndarray | None, base: np.ndarray | None = None,
                  tip: np.ndarray | None = None, legend: Legend | None = None) -> None:
-    """The tip's trajectory, the start (a green dot), the goal (a gold star), the base (a square)."""
+    """The tip's trajectory (solid, over the path), the start (a green dot), the goal (a gold
+    star), the base (a square)."""
     s = view.scale
     if tip is not None and len(tip):
-        h = view.line(tip[decimate(len(tip))], "-", "tip-trajectory", color=TIP_COLOR, lw=1.0 * s, zorder=5)
+        h = view.line(tip[decimate(len(tip))], "-", "tip-trajectory", color=TIP_COLOR, lw=0.9 * s, zorder=TIP_ZORDER)
         if legend is not None:
             legend.setdefault("tip trajectory", h)
     items = [("start", start, "o", dict(color="tab:green", ms=8 * s, mec="black"), "start (tip)"),
