@@ -15,7 +15,7 @@ import numpy as np
 from .config import MAX_LENGTH_M, Config
 from .controller import Controller
 from .errors import ConfigError, UrdfError
-from .faults import capsule_pairs
+from .faults import capsule_pairs, configuration_faults
 from .limits import JointPositionLimit, JointVelocityLimit, Limit, ObstacleDamper
 from .methods.registry import get_method
 from .robot import Robot
@@ -24,7 +24,7 @@ from .task_space import TaskSpace
 from .tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask, Task
 
 __all__ = ["build_controller", "build_limits", "build_obstacle_pairs", "build_robot", "build_scene", "build_task_space",
-           "build_tasks", "initial_configuration"]
+           "build_tasks", "default_start", "initial_configuration"]
 
 
 def build_robot(config: Config) -> Robot:
@@ -122,11 +122,17 @@ def build_task_space(config: Config, robot: Robot) -> TaskSpace:
     return TaskSpace(kind, math.radians(c.orientation_tolerance_deg), c.max_tip_angular_speed)
 
 
-def initial_configuration(config: Config, robot: Robot) -> np.ndarray:
-    """``robot.initial_q_deg`` in radians, checked against the joint count and limits."""
+def initial_configuration(config: Config, robot: Robot, obstacle_pairs=None) -> np.ndarray:
+    """``robot.initial_q_deg`` in radians, checked against the joint count and limits; when
+    it is not given, :func:`default_start`.
+
+    Args:
+        obstacle_pairs: ``state -> ObstaclePairs`` (:func:`build_obstacle_pairs`), with which
+            the default start of a 3-D arm is checked for collisions; None: not checked.
+    """
     file = config.origin("robot.initial_q_deg")
     if config.robot.initial_q_deg is None:
-        return np.clip(np.zeros(robot.n), robot.lower, robot.upper)
+        return default_start(config, robot, obstacle_pairs)
     q = np.radians(np.asarray(config.robot.initial_q_deg, dtype=float))
     if q.size != robot.n:
         raise ConfigError("robot.initial_q_deg", f"needs one value per joint ({robot.n}), got {q.size}", file)
@@ -137,6 +143,49 @@ def initial_configuration(config: Config, robot: Robot) -> np.ndarray:
                           f"{robot.joint_names[i]} = {math.degrees(q[i]):g} deg is outside its limits "
                           f"[{math.degrees(robot.lower[i]):g}, {math.degrees(robot.upper[i]):g}] deg", file)
     return q
+
+
+SINGULAR_START = 1e-3
+"""Smallest singular value of the tip's Jacobian, relative to the arm's reach [m/rad per m],
+below which :func:`default_start` counts a candidate start as singular."""
+
+
+def default_start(config: Config, robot: Robot, obstacle_pairs=None) -> np.ndarray:
+    """The start when ``robot.initial_q_deg`` is not given [rad].
+
+    A planar arm starts stretched, at all zeros clipped into the limits (the paper's start;
+    its singular first step is resolved by the controller, :mod:`fps_qp.singular`). A 3-D arm
+    starts at the midpoint of its joint limits (0 for a joint without limits) or at the
+    clipped zeros, whichever is collision-free and has the larger smallest singular value of
+    the tip's position Jacobian (ties: the midpoint). The midpoint keeps every joint as far
+    from its limits as it can be, and for the Panda it is an elbow-bent pose (0, 0, 0, -90,
+    0, 107, 0) deg, near the Franka "ready" pose; where it is singular (the Kinova's is the
+    arm folded at 180 deg) the zeros usually are not.
+
+    Raises:
+        ConfigError: On ``robot.initial_q_deg``, when both candidates collide or are singular
+            (smallest singular value below :data:`SINGULAR_START` times the reach).
+    """
+    zero = np.clip(np.zeros(robot.n), robot.lower, robot.upper)
+    if robot.is_planar:
+        return zero
+    bounded = np.isfinite(robot.lower) & np.isfinite(robot.upper)
+    middle = np.where(bounded, 0.5 * (np.where(bounded, robot.lower, 0.0) + np.where(bounded, robot.upper, 0.0)), zero)
+    usable = []
+    for q in (middle, zero):
+        state = robot.state(q)
+        pairs = None if obstacle_pairs is None else obstacle_pairs(state)
+        if pairs is not None and configuration_faults(robot, state, pairs, config.controller.self_collision):
+            continue
+        usable.append((float(np.linalg.svd(state.tip_jacobian, compute_uv=False)[-1]), q))
+    best = max(usable, key=lambda scored: scored[0], default=None)
+    if best is None or best[0] < SINGULAR_START * robot.reach:
+        why = "collide" if best is None else "are singular"
+        raise ConfigError("robot.initial_q_deg", f"not given, and both default starts of this 3-D arm {why} (the midpoint "
+                          f"of the joint limits, {np.round(np.degrees(middle), 1).tolist()} deg, and all zeros): give a "
+                          f"start pose, {robot.n} angles in deg ({', '.join(robot.joint_names)})",
+                          config.origin("robot.initial_q_deg"))
+    return best[1]
 
 
 def build_scene(config: Config) -> Scene:
@@ -181,8 +230,9 @@ def build_controller(config: Config) -> Controller:
         ConfigError: Input that cannot run at all.
     """
     robot = build_robot(config)
-    q0 = initial_configuration(config, robot)
     scene = build_scene(config)
+    obstacle_pairs = build_obstacle_pairs(config, robot, scene)
+    q0 = initial_configuration(config, robot, obstacle_pairs)
     space = build_task_space(config, robot)
     tasks = build_tasks(config, robot, space)
     try:
@@ -193,4 +243,4 @@ def build_controller(config: Config) -> Controller:
     limits = build_limits(config, robot)   # config validation refused limits for a closed form
     return Controller(robot, scene, tasks, limits, method, q0=q0, tolerance=config.controller.tolerance,
                       self_collision=config.controller.self_collision,
-                      obstacle_pairs=build_obstacle_pairs(config, robot, scene))
+                      obstacle_pairs=obstacle_pairs)

@@ -95,16 +95,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("urdf", help="write the URDF of a planar chain")
-    p.add_argument("--links", type=int, required=True)
+    p.add_argument("--links", type=int, required=True, help="number of links (= revolute joints about z)")
     p.add_argument("--link-length", type=float, required=True, help="[m]")
     p.add_argument("--limit-deg", type=float, default=100.0, help="symmetric joint limit [deg]")
-    p.add_argument("--name", default=None)
+    p.add_argument("--name", default=None, help="the robot's name in the URDF (default planar_<links>link)")
     p.add_argument("-o", "--output", default=None, help="file (default stdout)")
     p.set_defaults(func=_cmd_urdf)
 
-    p = sub.add_parser("config-keys", help="print every config key with its default and unit (markdown)")
+    p = sub.add_parser("config-keys", help="print every config key with its default and unit (markdown)",
+                       description="Print every config key with its default, unit, meaning and choices, as the "
+                                   "markdown table of experiments/README.md.")
     p.set_defaults(func=_cmd_keys)
-    p = sub.add_parser("solvers", help="list the solver names controller.solver accepts here")
+    p = sub.add_parser("solvers", help="list the solver names controller.solver accepts here",
+                       description="List the solver names controller.solver accepts on this machine: closed-form "
+                                   "(Eq. 22) and the installed qpsolvers backends (Eq. 19 as a QP).")
     p.set_defaults(func=_cmd_solvers)
 
     for module in ("harness.cli", "plots", "rig.cli"):

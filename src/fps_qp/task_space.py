@@ -184,7 +184,10 @@ class TaskSpace:
         ``max_angular_speed`` [rad/s], separately)."""
         if self.kind != "pose":
             xdot = gain * error
-            speed = math.sqrt(xdot.dot(xdot))
+            # A gain near the float range (hostile input) overflows the square to inf: the
+            # clip then scales by max_speed / inf = 0, and the loop's own checks end the run.
+            with np.errstate(over="ignore"):
+                speed = math.sqrt(xdot.dot(xdot))
             return xdot if speed <= max_speed else xdot * (max_speed / speed)
         xdot = gain * error
         for part, limit in ((slice(0, 3), max_speed), (slice(3, 6), self.max_angular_speed)):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -260,7 +261,11 @@ def _squeezed(solver: str) -> dict:
 @pytest.mark.parametrize("solver", qpsolvers.available_solvers)
 def test_an_infeasible_damper_qp_fails_with_solver_failed(solver, tmp_path) -> None:
     config = config_from_dict(_squeezed(solver))
-    result = run(config, out_dir=tmp_path)
+    with warnings.catch_warnings():
+        # provoked on purpose: some backends (OSQP through qpsolvers) warn as they report
+        # the infeasible QP that this test builds
+        warnings.filterwarnings("ignore", message=r".*(primal|dual)? ?infeasible", category=UserWarning)
+        result = run(config, out_dir=tmp_path)
     assert result.reason_code == "solver_failed", result.summary()
     check_result_files(tmp_path, config=config)
 

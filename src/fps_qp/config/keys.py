@@ -6,8 +6,9 @@ from __future__ import annotations
 import dataclasses
 import re
 import typing
+from typing import Callable
 
-from .schema import SECTIONS
+from .schema import FOREIGN_META, SECTIONS
 
 __all__ = ["describe_keys"]
 
@@ -44,8 +45,20 @@ def _docstring_attributes(cls: type) -> dict[str, str]:
     return {k: markdown(v) for k, v in out.items()}
 
 
+def _choices_text(choices: tuple | Callable[[], list[str]] | None) -> str:
+    """`` One of: `a`, `b`.`` for a key with choices (a function is called now), else ``""``."""
+    if choices is None:
+        return ""
+    names = choices() if callable(choices) else choices
+    return " One of: " + ", ".join(f"`{name}`" for name in names) + "."
+
+
 def describe_keys() -> list[tuple[str, str, str, str]]:
-    """``(dotted key, default, unit, doc)`` for every key, for the docs."""
+    """``(dotted key, default, unit, doc)`` for every key, for the docs.
+
+    The unit is the key's metadata (``FOREIGN_META`` for the planner's and FPS's keys), never
+    guessed from the doc's brackets; the doc ends with the key's choices, if it has any.
+    """
     rows = []
 
     def walk(cls: type, prefix: str) -> None:
@@ -60,12 +73,10 @@ def describe_keys() -> list[tuple[str, str, str, str]]:
             if nested is not None and key != "scene.obstacles":
                 walk(nested, key)
                 continue
-            doc = f.metadata.get("doc") or _docstring_attributes(cls).get(f.name, "")
-            unit = f.metadata.get("unit", "")
-            if not unit and "[" in doc and "]" in doc.split("[", 1)[1]:
-                unit = doc.split("[", 1)[1].split("]", 1)[0]
-                unit = "" if "," in unit else unit    # "(x, y[, z])" is not a unit
-            rows.append((key, repr(default) if not isinstance(default, str) else default, unit, doc))
+            meta = f.metadata or FOREIGN_META.get(cls, {}).get(f.name, {})
+            doc = (meta.get("doc") or _docstring_attributes(cls).get(f.name, "")) + _choices_text(meta.get("choices"))
+            shown = meta.get("shown_default") or (repr(default) if not isinstance(default, str) else default)
+            rows.append((key, shown, meta.get("unit", ""), doc))
 
     for name, cls in SECTIONS.items():
         walk(cls, name)

@@ -45,12 +45,15 @@ COMMAND_LINE = "command line (--set)"
 
 def _meta(doc: str, unit: str = "", lo: float | None = None, hi: float | None = None,
           lo_open: bool = False, choices: tuple | Callable[[], list[str]] | None = None,
-          length: int | None = None, scalar: bool = False) -> dict:
-    """A key's documentation and checks: unit, range (``lo_open``: ``lo`` excluded; for a list,
+          length: int | None = None, scalar: bool = False, shown_default: str | None = None) -> dict:
+    """A key's documentation and checks: unit (a unit expression such as ``m/s`` or
+    ``1/rad^2``, empty when dimensionless), range (``lo_open``: ``lo`` excluded; for a list,
     of each value), choices (a tuple, or a function that lists them when the key is checked),
-    length; ``scalar``: a list key that also takes one value (for all)."""
+    length; ``scalar``: a list key that also takes one value (for all); ``shown_default``:
+    the default as the key table states it, when the field's own default is not the whole
+    story (``planner.resolution``)."""
     return {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open,
-            "choices": choices, "length": length, "scalar": scalar}
+            "choices": choices, "length": length, "scalar": scalar, "shown_default": shown_default}
 
 
 def _f(default: Any, *args: Any, **kw: Any) -> Any:
@@ -77,7 +80,9 @@ class RobotConfig:
     planar_chain: PlanarChainConfig | None = _f(None, "a generated planar chain (exactly one of planar_chain, urdf, example_robot_data)")
     urdf: str | None = _f(None, "URDF file, relative to the config file (or a bundled name such as planar_5link.urdf)")
     example_robot_data: str | None = _f(None, "an arm of example-robot-data by name: panda, ur5, kinova... (list in experiments/README.md)")
-    initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default all zeros (clipped into the limits)", "deg")
+    initial_q_deg: tuple[float, ...] | None = _f(None, "start configuration, one value per joint; default: a planar arm starts at all zeros (clipped into the limits), "
+                                                "a 3-D arm at the midpoint of its joint limits or at all zeros, whichever is collision-free and farther from "
+                                                "singularity (larger smallest singular value of the tip's Jacobian), refused with a clear error when neither is usable", "deg")
     end_effector: str | None = _f(None, "end-effector frame name; default tip (planar_chain, urdf) or the arm's tool frame (example_robot_data)")
     locked_joints: dict[str, float] | None = _f(None, "values of the joints off the chain to the end-effector, in their URDF units (rad or m); default Pinocchio's neutral")
     link_radii: tuple[float, ...] | None = _f(None, "capsule radius of each link, or one value for all; default 0 (the segment, the paper's model)", "m",
@@ -97,7 +102,9 @@ class ObstacleConfig:
 class SceneConfig:
     goal: tuple[float, ...] = _f((0.002, 0.140), "end-effector goal: (x, y) for a planar task, (x, y, z) in 3-D", "m")
     goal_orientation: tuple[float, ...] | None = _f(None, "pose task: goal orientation as a quaternion (x, y, z, w); default the start orientation", length=4)
-    obstacles: tuple[ObstacleConfig, ...] = _f((), "obstacles: vertical cylinders and spheres")
+    obstacles: tuple[ObstacleConfig, ...] = _f((), "obstacles, a list of entries {center: [x, y], radius: r} (a vertical cylinder, "
+                                                  "the planar task's only shape; shape: cylinder is the default) or {center: [x, y, z], radius: r, "
+                                                  "shape: sphere} (3-D tasks); e.g. obstacles: [{center: [0.1, 0.12], radius: 0.012}]")
     obstacle_influence: float = _f(0.02, "d0 of the obstacle task, from the obstacle surface", "m", lo=0)
 
 
@@ -197,14 +204,24 @@ SECTIONS = {"robot": RobotConfig, "scene": SceneConfig, "planner": PlannerSettin
             "gradient": GradientConfig}
 
 
+WHEN_SLOW_DOC = (
+    "what FPS does to W when a waypoint is slow: `decrease` (the paper's literal rule) or `increase`. `decrease` stays "
+    "the default because it needs fewer iterations at the default gain (K = 10); FPS/daqp iterations, decrease vs "
+    "increase (`fps-qp run experiments/<config>.yaml --set fps.when_slow=... --set controller.gain=K`): "
+    "case_study_1 (20 links) 609 vs 1295 at K = 10, 6285 vs 6416 at K = 1; case_study_2 (5 links) 623 vs 1329 "
+    "at K = 10, 33681 vs 6510 at K = 1; panda_spheres 688 vs 749; ur5_shelf 534 vs 534 (K = 10). `increase` wins "
+    "only on 5 links at K = 1.")
+"""The documentation of ``fps.when_slow``, with the measurements that chose its default."""
+
+
 # Ranges of the sections whose dataclasses live elsewhere (they check themselves in
 # __post_init__ with a ValueError; checking here first names the full dotted key).
 FOREIGN_META: dict[type, dict[str, dict]] = {
     PlannerSettings: {
         "algorithm": _meta("", choices=ALGORITHMS),
-        "resolution": _meta("", "m", lo=0, lo_open=True),
-        "attractive_gain": _meta("", lo=0),
-        "repulsive_gain": _meta("", lo=0),
+        "resolution": _meta("", "m", lo=0, lo_open=True, shown_default="0.002 (planar), 0.01 (3-D)"),
+        "attractive_gain": _meta("", "1/m", lo=0),
+        "repulsive_gain": _meta("", "m^2", lo=0),
         "influence": _meta("", "m", lo=0, lo_open=True),
         "clearance": _meta("", "m", lo=0),
         "potential_weight": _meta("", lo=0),
@@ -212,6 +229,7 @@ FOREIGN_META: dict[type, dict[str, dict]] = {
         "min_reach": _meta("", "m", lo=0),
         "waypoint_spacing": _meta("", "m", lo=0, lo_open=True),
         "workspace": _meta("", "m"),
+        "smoothing": _meta(""),
     },
     FpsSettings: {
         "max_count": _meta("", lo=1),
@@ -220,7 +238,7 @@ FOREIGN_META: dict[type, dict[str, dict]] = {
         "step": _meta("", lo=0, lo_open=True),
         "scale_min": _meta("", lo=0, hi=1, lo_open=True),
         "scale_max": _meta("", lo=1),
-        "when_slow": _meta("", choices=DIRECTIONS),
+        "when_slow": _meta(WHEN_SLOW_DOC, choices=DIRECTIONS),
     },
 }
 

@@ -16,10 +16,10 @@ import typing
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..errors import ConfigError
+from ..errors import ConfigError, FpsQpError
 from ..methods.registry import get_method
 from ..methods.solvers import CLOSED_FORM, available_solvers
-from ..planning.settings import PlannerSettings
+from ..planning.settings import RESOLUTION_3D, PlannerSettings
 from ..scheduling.fps import FpsSettings
 from .reading import short_repr
 from .schema import (COMMAND_LINE, FOREIGN_META, FPS_TASKS, MAX_ITEMS, MAX_LENGTH_M, ROBOT_SOURCES,
@@ -47,6 +47,7 @@ def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None, *,
         sections = _check_keys(data, SECTIONS, "", file)
         built = {name: _build(cls, sections.get(name), name, file) for name, cls in SECTIONS.items()}
         built["robot"] = _robot_source(built["robot"], sections.get("robot") or {}, file)
+        built["planner"] = _planner_resolution(built, sections.get("planner") or {}, file, command_line)
         _check_controller(built["controller"], file)
         _check_geometry(built["scene"], file)
     except ConfigError as err:
@@ -109,6 +110,38 @@ def _robot_source(robot: RobotConfig, given_keys: Mapping[str, Any], file) -> Ro
         base = Path(file).resolve().parent if file is not None else Path.cwd()
         robot = dataclasses.replace(robot, urdf=resolve_urdf(robot.urdf, base, "robot.urdf", file))
     return robot
+
+
+def _planner_resolution(built: dict, given: Mapping[str, Any], file, command_line) -> PlannerSettings:
+    """``planner`` with the 3-D default cell size :data:`RESOLUTION_3D` when the config gives
+    no ``planner.resolution`` and its task is 3-D: the planar default (2 mm) would put
+    ~10^8 cells on the grid of a 1 m arm, far over ``fps_qp.runner.MAX_GRID_CELLS``."""
+    planner = built["planner"]
+    if "resolution" in given or not _three_d_task(built, file, command_line):
+        return planner
+    try:
+        return dataclasses.replace(planner, resolution=RESOLUTION_3D)
+    except ValueError as err:
+        raise ConfigError("planner.workspace", f"{err} (planner.resolution defaults to {RESOLUTION_3D:g} m "
+                          "for a 3-D task)", file) from err
+
+
+def _three_d_task(built: dict, file, command_line) -> bool:
+    """The task is 3-D: ``controller.task`` position or pose, or ``auto`` on an arm that is
+    not planar (the URDF is loaded to tell; one that does not load counts as planar, and
+    building the run names its problem)."""
+    task = built["controller"].task
+    if task != "auto":
+        return task != "planar"
+    if built["robot"].planar_chain is not None:
+        return False
+    from ..build import build_robot
+
+    try:
+        robot = build_robot(Config(**built, source=str(file) if file else "", command_line=tuple(command_line)))
+    except FpsQpError:
+        return False
+    return not robot.is_planar
 
 
 def _check_controller(controller: ControllerConfig, file) -> None:

@@ -10,10 +10,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ALGORITHMS", "PlannerSettings"]
+__all__ = ["ALGORITHMS", "RESOLUTION_3D", "PlannerSettings"]
 
 ALGORITHMS = ("astar", "descent", "none")
 """Valid values of :attr:`PlannerSettings.algorithm`."""
+RESOLUTION_3D = 0.01
+"""The cell size [m] a config takes when it gives no ``planner.resolution`` and its task is
+3-D: the default crop around start and goal of a 1 m arm then holds ~10^5-10^6 cells, under
+the 5,000,000 that ``fps_qp.run`` accepts (at the planar 2 mm it would hold ~10^8)."""
 
 
 @dataclass(frozen=True)
@@ -26,7 +30,9 @@ class PlannerSettings:
             greedy descent of Alg. 2, which stalls in local minima of the field; ``"none"``:
             no planner, the straight line from start to goal (resampled at ``resolution``).
         resolution: Grid cell size ``h`` [m]. 2 mm puts about 340 x 340 cells over the
-            reach of the paper's 335 mm arm; 1 cm is typical in 3-D.
+            reach of the paper's 335 mm arm. A config that does not set it gets 2 mm for a
+            planar task and 1 cm (:data:`RESOLUTION_3D`) for a 3-D one, whose grid at 2 mm
+            would exceed the cell cap of ``fps_qp.run``.
         attractive_gain: ``xi`` of Eq. (1) with ``k = 1`` (conic field) [1/m, so that U is
             dimensionless]: ``U_att = 0.5 * xi * ||s_goal - s||``.
         repulsive_gain: ``eta`` of Eq. (3) [m^2]. The default 1e-5 makes the repulsive
