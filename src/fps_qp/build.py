@@ -18,7 +18,7 @@ from .errors import ConfigError, UrdfError
 from .faults import capsule_pairs, configuration_faults
 from .limits import JointPositionLimit, JointVelocityLimit, Limit, ObstacleDamper
 from .methods.registry import get_method
-from .robot import Robot
+from .robot import Robot, joint_midpoints
 from .scene import Obstacle, Scene
 from .task_space import TaskSpace
 from .tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask, Task
@@ -169,8 +169,7 @@ def default_start(config: Config, robot: Robot, obstacle_pairs=None) -> np.ndarr
     zero = np.clip(np.zeros(robot.n), robot.lower, robot.upper)
     if robot.is_planar:
         return zero
-    bounded = np.isfinite(robot.lower) & np.isfinite(robot.upper)
-    middle = np.where(bounded, 0.5 * (np.where(bounded, robot.lower, 0.0) + np.where(bounded, robot.upper, 0.0)), zero)
+    middle = joint_midpoints(robot.lower, robot.upper)
     usable = []
     for q in (middle, zero):
         state = robot.state(q)

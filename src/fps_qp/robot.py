@@ -29,7 +29,7 @@ from .errors import UrdfError
 from .example_robots import example_robot_urdf
 from .urdf import MAX_URDF_BYTES, captured_stderr, inspect_urdf, planar_chain_urdf
 
-__all__ = ["Robot", "KinematicState", "bundled_urdf", "shifted_jacobian"]
+__all__ = ["Robot", "KinematicState", "bundled_urdf", "joint_midpoints", "shifted_jacobian"]
 
 _DATA = Path(__file__).resolve().parent / "data"
 
@@ -120,6 +120,13 @@ def _state_kernel(jw, tip, skew, offset, points, tip_jac):
     points[n, 0] = tip[0]
     points[n, 1] = tip[1]
     points[n, 2] = tip[2]
+
+
+def joint_midpoints(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The middle of each joint's range [rad]; 0 for a joint without limits (continuous),
+    whose infinite bounds must never form ``inf - inf``."""
+    bounded = np.isfinite(lower) & np.isfinite(upper)
+    return np.where(bounded, 0.5 * (np.where(bounded, lower, 0.0) + np.where(bounded, upper, 0.0)), 0.0)
 
 
 def shifted_jacobian(jacobian_world: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -156,7 +156,9 @@ class SingularEscape:
         """``qdot + t (+-push)`` on the better side (feasible, no fault, clearance, error), or
         None when neither side gets closer to the target than ``q`` is (the step is accepted
         only on an actual decrease, as a trust region accepts a step)."""
-        constraints = gather_constraints(controller.limits, tick) if controller.limits else None
+        constraints = None
+        if controller.limits:   # the solve's own constraints of this tick; gathered again only if it kept none
+            constraints = controller.method.last_constraints or gather_constraints(controller.limits, tick)
         now = controller.distance(tick.state.q)
         best, best_key = None, None
         for sign in (1.0, -1.0):

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..robot import KinematicState
+from ..robot import KinematicState, joint_midpoints
 from ..tasks.base import Tick
 
 __all__ = ["SecondaryPotential", "tip_jacobian_derivatives", "adjugate"]
@@ -107,8 +107,7 @@ class SecondaryPotential:
         # Mid-range and span of each joint; a continuous joint (no limits) gets 0 and 1, and
         # its term is left out, so no inf - inf is ever formed.
         object.__setattr__(self, "_limited", bounded)
-        object.__setattr__(self, "_mid", np.where(bounded, 0.5 * (np.where(bounded, self.lower, 0.0)
-                                                                  + np.where(bounded, self.upper, 0.0)), 0.0))
+        object.__setattr__(self, "_mid", joint_midpoints(self.lower, self.upper))
         object.__setattr__(self, "_span", np.where(bounded, np.where(bounded, self.upper, 1.0)
                                                    - np.where(bounded, self.lower, 0.0), 1.0))
 
