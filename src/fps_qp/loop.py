@@ -30,7 +30,8 @@ class LoopSettings:
         dt: Integration step [s].
         path_speed: Speed of the path's feed-forward velocity ``xdot_d`` (CLIK) [m/s].
         max_iterations: Iteration budget of the whole run.
-        max_wall_time_s: Wall-time budget of the whole loop [s].
+        max_wall_time_s: Wall-time budget [s] of the run: planning and the loop together.
+        spent_before_s: What planning already took of that budget [s]; the loop has the rest.
         stall_iterations: Fail (reason ``budget``) when the distance to the current waypoint
             has not shrunk by 1 um for this many iterations; 0 disables the check.
     """
@@ -39,6 +40,7 @@ class LoopSettings:
     path_speed: float = 0.05
     max_iterations: int = 200_000
     max_wall_time_s: float = 600.0
+    spent_before_s: float = 0.0
     stall_iterations: int = 5000
 
 
@@ -143,9 +145,11 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
                                       f"at waypoint {wp + 1} of {len(path)}")
             return finish()
         now = time.perf_counter()
-        if now - start > settings.max_wall_time_s:
+        if now - start > settings.max_wall_time_s - settings.spent_before_s:
             code, reason = "budget", (f"wall-time budget of {settings.max_wall_time_s:g} s exhausted "
-                                      f"at waypoint {wp + 1} of {len(path)}")
+                                      f"at waypoint {wp + 1} of {len(path)}"
+                                      + (f" (planning took {settings.spent_before_s:.3g} s of it)"
+                                         if settings.spent_before_s else ""))
             return finish()
         if progress is not None and now >= next_report:
             progress(controller.ticks, wp, len(path))

@@ -96,25 +96,15 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
             result = early(err.reason_code, str(err))
         else:
             bar = _ProgressBar(len(path)) if progress else None
-            settings = dataclasses.replace(loop_settings(config), max_wall_time_s=max(budget.remaining(), 0.0))
+            spent = min(budget.budget_s - budget.remaining(), budget.budget_s)
+            settings = dataclasses.replace(loop_settings(config), spent_before_s=spent)
             outcome = run_loop(controller, path, settings, progress=bar.update if bar else None)
-            _name_the_whole_budget(outcome, settings.max_wall_time_s, budget)
             if bar:
                 bar.close()
             result = _result(config, controller, outcome, path)
     if out_dir is not None:
         result.write(out_dir)
     return result
-
-
-def _name_the_whole_budget(outcome: LoopOutcome, loop_budget: float, budget: Deadline) -> None:
-    """Say ``controller.max_wall_time_s`` in the loop's wall-time reason, not the part of it
-    that planning left to the loop (the figure the loop was given)."""
-    given = f"wall-time budget of {loop_budget:g} s exhausted"
-    if outcome.reason_code == "budget" and outcome.reason and outcome.reason.startswith(given):
-        planning = budget.budget_s - loop_budget
-        outcome.reason = (f"wall-time budget of {budget.budget_s:g} s exhausted{outcome.reason[len(given):]} "
-                          f"(planning took {planning:.3g} s of it)")
 
 
 def _plan(space: TaskSpace, start: np.ndarray, scene, planner, base: np.ndarray, deadline: Deadline) -> np.ndarray:
