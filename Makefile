@@ -1,6 +1,6 @@
 # Two commands on a fresh machine with Python 3.11:
 #   make demo   sets up .venv with fps-qp and runs case study 2 (result, trajectory and figures in runs/case_study_2)
-#   make test   sets up .venv with fps-qp and its test extras (pytest, hypothesis, numba, quadprog) and runs the suite
+#   make test   sets up .venv with fps-qp and its test extras (pytest, hypothesis, numba, quadprog, viser) and runs the suite
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -16,7 +16,7 @@ $(BIN)/.installed: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(BIN)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[dev,gpl]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,gpl,viz]"
 	touch $@ $(BIN)/.installed
 
 demo: $(BIN)/.installed

@@ -4,15 +4,17 @@
 # the alternatives, over a few max_count / min_count / step settings, each with its
 # constant-weight control (WLN at the weights the FPS run ended with): if the control is
 # as fast as FPS, the gain comes from the final weights, not from adapting them.
+# The default counter setting also sweeps d0 = 10-40 mm (the scene and profile of
+# paper_tables.yaml), the other settings run at d0 = 20 mm only.
 #
 #   fps-qp compare experiments/fps_variants.yaml
 name: fps_variants
 description: >-
-  FPS rules in the paper profile of Tables 1-4 (K = 1 1/s, tolerance 5 mm, Wc = 2 per mm^2,
-  d0 = 20 mm, closed form): the literal rule (primary weight down when slow), the primary
-  weight up when slow, and the secondary weights (obstacle, joint limit, damping) down when
-  slow, against WLN, for four counter/step settings; each FPS cell with its constant-weight
-  control.
+  FPS rules in the slow profile of Tables 1-4 (K = 1 1/s, tolerance 5 mm, Wc = 2 per mm^2,
+  closed form): the literal rule (primary weight down when slow), the primary weight up
+  when slow, and the secondary weights (obstacle, joint limit, damping) down when slow,
+  against WLN, for four counter/step settings at d0 = 20 mm, and for the default setting
+  over d0 = 10-40 mm; each FPS cell with its constant-weight control.
 base: case_study_2.yaml
 set:
   controller.solver: closed-form
@@ -21,12 +23,15 @@ set:
   fps.when_slow: decrease    # pinned; the rule axis sets it for its FPS cells
   controller.tolerance: 0.005
   weights.obstacle: 2.0e6
-  scene.obstacle_influence: 0.02
   fps.function: geometric
 repeats: 3
 jobs: 1
 budget_s: 60
 axes:
+  d0:
+    key: scene.obstacle_influence
+    values: [0.01, 0.02, 0.03, 0.04]
+    labels: [10 mm, 20 mm, 30 mm, 40 mm]
   counts:
     max 40, min 5, x1.5 (default):  {fps.max_count: 40, fps.min_count: 5, fps.step: 1.5}
     max 20, min 5, x1.5:            {fps.max_count: 20, fps.min_count: 5, fps.step: 1.5}
@@ -54,10 +59,12 @@ axes:
       fps.when_slow: decrease
     WLN:
       controller.method: wln
+exclude:                     # the other counter settings at d0 = 20 mm only
+  - {d0: [10 mm, 30 mm, 40 mm], counts: ["max 20, min 5, x1.5", "max 80, min 10, x1.5", "max 40, min 5, x2"]}
 controls:
   - name: const
 tables:
-  - title: "FPS rules, {counts}"
+  - title: "FPS rules, {counts}, d0 = {d0}"
     rows: rule
     columns: arm
     baseline: WLN

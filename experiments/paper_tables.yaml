@@ -4,20 +4,25 @@
 #   fps-qp compare experiments/paper_tables.yaml            # 10 repeats, one run at a time
 #   fps-qp compare experiments/paper_tables.yaml --repeats 3
 #
+# The paper gives no step rule: K = 1 1/s (and FPS's max_count = 40) are the project's
+# choice, the "slow profile" in which a waypoint takes tens of iterations. The same tables
+# at the default K = 10 1/s: paper_tables_default_profile.yaml.
+#
 # Results (runs.csv, summary.md, bar charts) go to experiments/results/paper_tables/; the
 # per-run files to its runs/ subdirectory (git-ignored). Re-running resumes.
 name: paper_tables
 description: >-
   Tables 1-4 of the paper: time of the IK loop and iterations of FPS, WLN, GGPM and CLIK on
   the 5- and 20-link arms for the obstacle influence d0 = 10-40 mm (one table per d0, as in
-  the paper), in the paper's slow profile (gain K = 1 1/s, tolerance 5 mm, Wc = 2 per mm^2),
-  every method in the paper's closed form (no hard joint bounds).
+  the paper), in the slow profile (gain K = 1 1/s, the project's choice: the paper gives no
+  step rule; tolerance 5 mm, Wc = 2 per mm^2), every method in the paper's closed form (no
+  hard joint bounds). CLIK runs its own rule (K_P = 10 1/s plus the path's feed-forward).
   Each FPS cell also gets its constant-weight control: WLN with the weights FPS ended with.
 base: case_study_2.yaml
 set:
   controller.solver: closed-form       # the paper's Eq. (22) for FPS and WLN; GGPM and CLIK
   controller.hard_joint_limits: false  # are closed-form methods anyway
-  controller.gain: 1.0          # the paper profile: waypoints take tens of iterations
+  controller.gain: 1.0          # the slow profile: waypoints take tens of iterations
   controller.tolerance: 0.005   # 5 mm, as in the paper
   weights.obstacle: 2.0e6       # Wc = 2 per mm^2 (Tables 1-4), in 1/m^2
   fps.when_slow: decrease       # the paper's literal rule, pinned

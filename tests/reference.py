@@ -79,6 +79,8 @@ def segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.nda
         t = np.where(e > 1e-18, (b * s + f) / e, 0.0)
         s = np.where(t < 0, np.where(a > 1e-18, np.clip(-c / a, 0, 1), 0.0), s)
         s = np.where(t > 1, np.where(a > 1e-18, np.clip((b - c) / a, 0, 1), 0.0), s)
+        # b a point: the closest point of a to it (Ericson's degenerate case)
+        s = np.where(e <= 1e-18, np.where(a > 1e-18, np.clip(-c / a, 0, 1), 0.0), s)
     t = np.clip(t, 0, 1)
     gap = (a0 + s[:, None] * d1) - (b0 + t[:, None] * d2)
     return np.linalg.norm(gap, axis=1)

@@ -16,10 +16,11 @@ from .config import MAX_LENGTH_M, Config
 from .controller import Controller
 from .errors import ConfigError, UrdfError
 from .faults import capsule_pairs, configuration_faults
-from .limits import JointPositionLimit, JointVelocityLimit, Limit, ObstacleDamper
+from .limits import JointPositionLimit, JointVelocityLimit, Limit, ObstacleDamper, SelfCollisionDamper
 from .methods.registry import get_method
 from .robot import Robot, joint_midpoints
 from .scene import Obstacle, Scene
+from .self_collision import SelfCollisionModel
 from .task_space import TaskSpace
 from .tasks import DampingTask, EndEffectorTask, JointLimitTask, ObstacleTask, Task
 
@@ -78,7 +79,16 @@ def build_obstacle_pairs(config: Config, robot: Robot, scene: Scene):
         ConfigError: ``urdf`` for a model without collision geometry (or its meshes).
     """
     if config.robot.collision == "capsules":
-        return capsule_pairs(robot, scene)
+        if not any(o.is_exact for o in scene.obstacles):
+            return capsule_pairs(robot, scene)
+        from .shapes import ShapeDistances, scene_pairs, split_scene
+
+        classic, classic_index, exact = split_scene(scene)
+        try:
+            shapes = ShapeDistances(exact, robot.link_radii)
+        except (OSError, RuntimeError, ValueError) as err:    # a mesh that does not load
+            raise ConfigError("scene.obstacles", str(err), config.origin("scene.obstacles")) from err
+        return scene_pairs(capsule_pairs(robot, classic), classic_index, shapes)
     from .collision import ExactDistances
 
     try:
@@ -108,7 +118,7 @@ def build_task_space(config: Config, robot: Robot) -> TaskSpace:
                           config.origin("scene.goal"))
     if kind == "planar":
         for i, o in enumerate(config.scene.obstacles):
-            if o.shape != "cylinder":
+            if o.shape != "cylinder" or o.length is not None:
                 raise ConfigError(f"scene.obstacles[{i}].shape", "a planar task takes vertical cylinders only "
                                   "(a sphere needs controller.task: position or pose)",
                                   config.origin(f"scene.obstacles[{i}].shape"))
@@ -191,25 +201,41 @@ def build_scene(config: Config) -> Scene:
     """The scene the config names."""
     sc = config.scene
     return Scene(goal=np.array(sc.goal),
-                 obstacles=tuple(Obstacle(np.array(o.center), o.radius, o.shape) for o in sc.obstacles),
+                 obstacles=tuple(_obstacle(o) for o in sc.obstacles),
                  obstacle_influence=sc.obstacle_influence,
                  goal_orientation=None if sc.goal_orientation is None else np.array(sc.goal_orientation))
 
 
+def _obstacle(entry) -> Obstacle:
+    """The :class:`~fps_qp.scene.Obstacle` of a ``scene.obstacles`` entry (the paper's
+    shapes from centre, radius and shape alone, as always)."""
+    if entry.shape in ("sphere", "cylinder") and entry.length is None:
+        return Obstacle(np.array(entry.center), entry.radius, entry.shape)
+    return Obstacle(np.array(entry.center), entry.radius, entry.shape, size=entry.size, orientation=entry.orientation,
+                    length=entry.length, axis=entry.axis, normal=entry.normal, file=entry.file, scale=entry.scale,
+                    convex=entry.convex)
+
+
 def build_tasks(config: Config, robot: Robot, space: TaskSpace) -> list[Task]:
     """Eq. (19)'s tasks, in the order their terms are summed: primary, obstacle, joint
-    limits, damping."""
+    limits, damping, and the soft self-collision task when ``weights.self_collision`` > 0."""
     c, w = config.controller, config.weights
     axes = None if w.task_axes is None else np.array(w.task_axes, dtype=float)
-    return [EndEffectorTask(w.primary, space, axes, c.gain, c.max_tip_speed, c.tolerance),
-            ObstacleTask(w.obstacle, config.scene.obstacle_influence),
-            JointLimitTask(w.joint_limit, robot.lower, robot.upper, math.radians(w.joint_limit_margin_deg)),
-            DampingTask(w.damping)]
+    tasks = [EndEffectorTask(w.primary, space, axes, c.gain, c.max_tip_speed, c.tolerance),
+             ObstacleTask(w.obstacle, config.scene.obstacle_influence),
+             JointLimitTask(w.joint_limit, robot.lower, robot.upper, math.radians(w.joint_limit_margin_deg)),
+             DampingTask(w.damping)]
+    if w.self_collision > 0:
+        from .tasks.self_collision import SelfCollisionTask
+
+        tasks.append(SelfCollisionTask(SelfCollisionModel(robot, c.self_collision_distance), w.self_collision,
+                                       c.self_collision_influence))
+    return tasks
 
 
 def build_limits(config: Config, robot: Robot) -> list[Limit]:
     """The hard limits the config switches on: joint position box, joint speed box, obstacle
-    velocity dampers (folded in this order)."""
+    velocity dampers, self-collision dampers (folded in this order)."""
     c = config.controller
     limits: list[Limit] = []
     if c.hard_joint_limits:
@@ -219,6 +245,10 @@ def build_limits(config: Config, robot: Robot) -> list[Limit]:
     if c.obstacle_dampers:
         limits.append(ObstacleDamper(c.damper_gain, c.safety_distance, c.damper_influence, c.dt,
                                      c.damper_form, c.damper_speed))
+    if c.self_collision_avoidance:
+        limits.append(SelfCollisionDamper(SelfCollisionModel(robot, c.self_collision_distance), c.damper_gain,
+                                          c.self_collision_distance, c.self_collision_influence, c.dt,
+                                          c.damper_form, c.damper_speed))
     return limits
 
 

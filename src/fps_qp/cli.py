@@ -111,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(Eq. 22) and the installed qpsolvers backends (Eq. 19 as a QP).")
     p.set_defaults(func=_cmd_solvers)
 
-    for module in ("harness.cli", "plots", "rig.cli"):
+    for module in ("harness.cli", "plots", "rig.cli", "viz.cli"):
         try:
             mod = __import__(f"fps_qp.{module}", fromlist=["add_subcommands"])
         except ImportError:

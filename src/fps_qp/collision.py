@@ -49,6 +49,7 @@ from .example_robots import example_robot_data_dir
 from .geometry import ObstaclePairs
 from .robot import chain_lock
 from .scene import Obstacle
+from .shapes import coal_shape
 
 try:  # coal is what Pinocchio's geometry module wraps; import it for the shapes.
     import coal
@@ -164,13 +165,14 @@ def check_same_joints(model: pin.Model, reference: pin.Model, source: str = "mod
 
 def _obstacle_shape(obstacle: Obstacle, cylinder_height: float) -> tuple[object, pin.SE3]:
     """The coal shape of an obstacle and its world placement."""
+    if obstacle.is_exact:            # box, capsule, finite cylinder, half-space, mesh
+        geometry, placement = coal_shape(obstacle)
+        return geometry, pin.SE3(placement.getRotation(), placement.getTranslation())
     if obstacle.shape == "sphere":
         return coal.Sphere(float(obstacle.radius)), pin.SE3(np.eye(3), np.asarray(obstacle.center, dtype=float))
-    if obstacle.shape == "cylinder":
-        # coal.Cylinder(radius, length): axis z, centred on its placement (see the module doc).
-        cx, cy = (float(v) for v in obstacle.center[:2])
-        return coal.Cylinder(float(obstacle.radius), float(cylinder_height)), pin.SE3(np.eye(3), np.array([cx, cy, 0.0]))
-    raise ValueError(f"unknown obstacle shape {obstacle.shape!r}")
+    # coal.Cylinder(radius, length): axis z, centred on its placement (see the module doc).
+    cx, cy = (float(v) for v in obstacle.center[:2])
+    return coal.Cylinder(float(obstacle.radius), float(cylinder_height)), pin.SE3(np.eye(3), np.array([cx, cy, 0.0]))
 
 
 class ExactDistances:

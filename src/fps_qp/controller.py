@@ -32,7 +32,7 @@ import numpy as np
 from .errors import NoSolutionFound
 from .faults import capsule_pairs, configuration_faults
 from .geometry import ObstaclePairs
-from .limits.base import Limit, active_constraints
+from .limits.base import Limit, NonFiniteConstraints, active_constraints
 from .methods.base import Method
 from .robot import KinematicState, Robot
 from .scene import Scene
@@ -56,7 +56,8 @@ class Evaluation:
     @property
     def min_clearance_m(self) -> float | None:
         """Smallest link-obstacle clearance [m]; None without obstacles."""
-        return float(self.pairs.clearance.min()) if len(self.pairs) else None
+        # np.minimum.reduce: ndarray.min without its Python wrapper (the same value)
+        return float(np.minimum.reduce(self.pairs.clearance)) if len(self.pairs) else None
 
 
 class Step:
@@ -339,7 +340,15 @@ class Controller:
         try:
             qdot = np.asarray(self.method.step(tick, self.tasks, self.limits), dtype=float)
         except NoSolutionFound as err:
-            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
+            from .infeasibility import explain_infeasibility
+
+            try:
+                why = explain_infeasibility(self.limits, tick)     # which hard constraints conflict
+            except (ValueError, ArithmeticError, ImportError):     # an explanation never costs the fault
+                why = None
+            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}" + (f"; {why}" if why else ""))
+        except NonFiniteConstraints as err:     # a backend would drop a NaN row silently
+            return np.zeros(tick.n), ("non_finite", f"at iteration {self.ticks + 1}: {err}")
         except (np.linalg.LinAlgError, ArithmeticError) as err:
             err = NoSolutionFound(self.method.solver_name, f"{type(err).__name__}: {err}")
             return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
@@ -361,8 +370,12 @@ class Controller:
 
 
 def _finite(vector: np.ndarray) -> bool:
-    """Every value finite (a NaN or an infinity makes the sum non-finite; one C loop)."""
-    return math.isfinite(float(vector.sum()))
+    """Every value finite (a NaN or an infinity makes the sum non-finite; one C loop, without
+    ``ndarray.sum``'s Python wrapper)."""
+    return math.isfinite(_add_reduce(vector))
+
+
+_add_reduce = np.add.reduce
 
 
 def _finite_vector(value: Sequence[float], size: int, name: str) -> np.ndarray:

@@ -28,7 +28,7 @@ def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
     """``("collision", reason)`` for the deepest link inside an obstacle, else None."""
     if not len(pairs):
         return None
-    worst = int(np.argmin(pairs.clearance))
+    worst = int(pairs.clearance.argmin())
     if pairs.clearance[worst] >= 0:
         return None
     k = int(pairs.obstacle[worst])
@@ -53,7 +53,8 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
         if solid.size == robot.n:
             hit = first_self_collision(points[:-1], points[1:])
         else:
-            hit = first_self_collision(points[solid], points[solid + 1])
+            starts, ends = robot.solid_link_ends
+            hit = first_self_collision(points.take(starts, axis=0), points.take(ends, axis=0))
             hit = None if hit is None else (int(solid[hit[0]]), int(solid[hit[1]]))
         if hit is not None:
             return ("self_collision", f"links {hit[0] + 1} and {hit[1] + 1} cross")

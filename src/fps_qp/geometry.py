@@ -16,12 +16,15 @@ numpy references (``tests/reference.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .compiled import jit
-from .robot import KinematicState
-from .scene import Scene
+
+if TYPE_CHECKING:
+    from .robot import KinematicState
+    from .scene import Scene
 
 __all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "first_self_collision", "link_obstacle_pairs", "rows_kernel",
            "self_collision_pairs"]
@@ -131,7 +134,9 @@ def _segment_distance(a0, a1, b0, b1):
     denom = a * e - b * b
     s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-18 else 0.0
     t = (b * s + f) / e if e > 1e-18 else 0.0
-    if t < 0:
+    if e <= 1e-18:    # b is a point: the closest point of a to it
+        s = min(max(-c / a, 0.0), 1.0) if a > 1e-18 else 0.0
+    elif t < 0:
         s = min(max(-c / a, 0.0), 1.0) if a > 1e-18 else 0.0
     elif t > 1:
         s = min(max((b - c) / a, 0.0), 1.0) if a > 1e-18 else 0.0
@@ -195,9 +200,8 @@ class ObstaclePairs:
 
     @classmethod
     def empty(cls) -> "ObstaclePairs":
-        """No pairs (a scene without obstacles)."""
-        none = np.zeros(0, dtype=np.int64)
-        return cls(none, none, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+        """No pairs (a scene without obstacles): one shared read-only instance."""
+        return _NO_PAIRS
 
     def __len__(self) -> int:
         return self.link.size
@@ -233,6 +237,17 @@ class ObstaclePairs:
                         np.ascontiguousarray(self.link, dtype=np.int64), np.ascontiguousarray(index, dtype=np.int64),
                         state.support, out)
         return out
+
+
+def _no_pairs() -> ObstaclePairs:
+    none = np.zeros(0, dtype=np.int64)
+    arrays = (none, none, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+    for array in arrays:
+        array.setflags(write=False)
+    return ObstaclePairs(*arrays)
+
+
+_NO_PAIRS = _no_pairs()
 
 
 def link_obstacle_pairs(state: KinematicState, scene: Scene,

@@ -20,14 +20,19 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
-from .compiled import jit
 from .errors import UrdfError
 from .example_robots import example_robot_urdf
 from .urdf import MAX_URDF_BYTES, captured_stderr, inspect_urdf, planar_chain_urdf
+
+# Pinocchio (and numba, through :mod:`fps_qp.kinematics`) is imported where an arm is built,
+# not with this module: the config schema and the result reader import it for its types and
+# paths, and ``import fps_qp`` / ``fps-qp --help`` must not load them.
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 __all__ = ["Robot", "KinematicState", "bundled_urdf", "joint_midpoints", "shifted_jacobian"]
 
@@ -92,36 +97,6 @@ class KinematicState:
         return jac * self.support[links][:, None, :]
 
 
-@jit
-def _state_kernel(jw, tip, skew, offset, points, tip_jac):
-    """Joint origins and tip Jacobian of a parallel-axis chain from its world Jacobian.
-
-    ``points[k] = skew(axis) v_k + offset[k]`` (``p = omega x v + omega (omega . p)``, see
-    :meth:`Robot._detect_parallel_axes`), ``points[n] = tip``, and
-    ``tip_jac = J[:3] + J[3:] x tip`` (Eq. 17, the sums of :func:`shifted_jacobian`).
-
-    Args:
-        jw: World-frame joint Jacobian, shape (6, n).
-        tip: End-effector position [m], shape (3,).
-        skew: ``skew(axis)``, shape (3, 3).
-        offset: ``axis (axis . p_k)`` of each joint origin [m], shape (n, 3).
-        points: Out [m], shape (n+1, 3).
-        tip_jac: Out, shape (3, n).
-    """
-    n = jw.shape[1]
-    for k in range(n):
-        vx, vy, vz = jw[0, k], jw[1, k], jw[2, k]
-        for r in range(3):
-            points[k, r] = (skew[r, 0] * vx + skew[r, 1] * vy + skew[r, 2] * vz) + offset[k, r]
-        wx, wy, wz = jw[3, k], jw[4, k], jw[5, k]
-        tip_jac[0, k] = vx + wy * tip[2] - wz * tip[1]
-        tip_jac[1, k] = vy + wz * tip[0] - wx * tip[2]
-        tip_jac[2, k] = vz + wx * tip[1] - wy * tip[0]
-    points[n, 0] = tip[0]
-    points[n, 1] = tip[1]
-    points[n, 2] = tip[2]
-
-
 def joint_midpoints(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """The middle of each joint's range [rad]; 0 for a joint without limits (continuous),
     whose infinite bounds must never form ``inf - inf``."""
@@ -167,6 +142,12 @@ class Robot:
                 raise UrdfError(f"{source or 'model'}: joint {model.names[jid]!r} is {kind[10:]}: the model has a "
                                 "floating (or multi-DoF) base; fps-qp controls fixed-base serial arms (load the "
                                 "URDF without a root joint, or lock the base)")
+        import pinocchio
+
+        from . import kinematics
+
+        self._pin = pinocchio
+        self._kinematics = kinematics   # its kernel looked up per call: a test may swap it for its Python
         model = _reduce_to_chain(model, end_effector, locked_q or {})
         continuous = []
         for jid in range(1, model.njoints):
@@ -214,6 +195,9 @@ class Robot:
         self._support.setflags(write=False)
         self._parallel_axis = None
         self._parallel_axis = self._detect_parallel_axes()
+        skew, offset = self._parallel_axis or (np.zeros((3, 3)), np.zeros((self.n, 3)))
+        self._kernel_axis = (skew, offset, self._parallel_axis is not None)
+        self._views = kinematics.pinocchio_views(self)
         q0 = np.clip(np.zeros(self.n), self.lower, self.upper)
         self.link_lengths = np.linalg.norm(np.diff(self.state(q0).joint_points, axis=0), axis=1)
         if not self.link_lengths.sum() > 1e-9:
@@ -225,6 +209,8 @@ class Robot:
         #: joints 1-2 and 5-6) make a zero-length link, which the self-collision check merges
         #: into its neighbours so that links meeting at one point are not reported as crossing.
         self.solid_links = np.flatnonzero(self.link_lengths > 1e-9)
+        #: The joint-point rows where each solid link starts and ends (the self-collision check).
+        self.solid_link_ends = (self.solid_links, self.solid_links + 1)
 
     @property
     def is_planar(self) -> bool:
@@ -312,6 +298,8 @@ class Robot:
             raise UrdfError(f"{path}: cannot be read ({err.strerror or err})") from err
         if len(text) > MAX_URDF_BYTES:
             raise UrdfError(f"{path}: is larger than {MAX_URDF_BYTES:,} bytes; fps-qp reads URDFs up to that")
+        import pinocchio as pin
+
         robot = cls._from_text(text, end_effector, str(path), locked_q, lambda: pin.buildModelFromUrdf(str(path)))
         robot.urdf_path = path
         return robot
@@ -320,6 +308,8 @@ class Robot:
     def from_urdf_string(cls, text: str, end_effector: str = "tip", source: str = "<urdf>",
                          locked_q: dict[str, float] | None = None) -> "Robot":
         """Load a URDF document held in memory (checked as :meth:`from_urdf` checks a file)."""
+        import pinocchio as pin
+
         return cls._from_text(text, end_effector, source, locked_q, lambda: pin.buildModelFromXML(text))
 
     @classmethod
@@ -374,36 +364,40 @@ class Robot:
     def state(self, q: np.ndarray) -> KinematicState:
         """Forward kinematics and all joint Jacobians at ``q`` (one Pinocchio pass).
 
-        For a chain of revolute joints about one fixed axis (every planar arm) the joint
-        origins are read off the world Jacobian by one kernel (see
-        :meth:`_detect_parallel_axes`); for any other chain :meth:`state_reference` reads
-        them from Pinocchio's placements.
+        Pinocchio's arrays are read in bulk by one kernel (:mod:`fps_qp.kinematics`), which
+        adds the tip Jacobian; a chain of revolute joints about one fixed axis (every planar
+        arm) gets its joint origins from the world Jacobian there (see
+        :meth:`_detect_parallel_axes`). Off that path the values are
+        :meth:`state_reference`'s, bit for bit.
         """
-        fast = self._parallel_axis
-        if fast is None:
-            return self.state_reference(q)
-        model, data = self.model, self.data
+        if self._views is None:
+            return self.state_reference(np.array(q, dtype=float))
+        model, data, pin = self.model, self.data, self._pin
         q = np.array(q, dtype=float)
         pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics
-        placement = pin.updateFramePlacement(model, data, self.frame_id)
-        tip = placement.translation.copy()
-        rotation = placement.rotation.copy()
-        jw = np.array(data.J, dtype=float).reshape(6, self.n)
+        pin.updateFramePlacement(model, data, self.frame_id)
+        J, tip_in, rotation_in, joints = self._views
+        if joints is None:   # placements not at one stride: read one by one
+            joints = np.array([data.oMi[j].translation for j in range(1, model.njoints)]).reshape(-1, 3)
         n = self.n
+        jw = np.empty((6, n), order="F")    # Pinocchio's layout, as np.array(data.J) gives it
+        tip = np.empty(3)
+        rotation = np.empty((3, 3))
         points = np.empty((n + 1, 3))
         tip_jac = np.empty((3, n))
-        skew, offset = fast
-        _state_kernel(jw, tip, skew, offset, points, tip_jac)
+        skew, offset, parallel = self._kernel_axis
+        self._kinematics.state_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel,
+                                      jw, tip, rotation, points, tip_jac)
         return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
                               jacobian_world=jw, support=self._support, tip_rotation=rotation)
 
     def state_reference(self, q: np.ndarray) -> KinematicState:
-        """:meth:`state` read entirely from Pinocchio's placements.
+        """:meth:`state` read entirely from Pinocchio's placements, in numpy.
 
-        The path of every chain whose joint axes are not parallel and fixed (a Panda, a UR5),
-        and the reference the tests hold the parallel-axis kernel to.
+        The reference the tests hold :meth:`state`'s kernel to (and what
+        :meth:`_detect_parallel_axes` checks the parallel-axis shortcut against).
         """
-        model, data = self.model, self.data
+        model, data, pin = self.model, self.data, self._pin
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics
         placement = pin.updateFramePlacement(model, data, self.frame_id)
@@ -416,13 +410,25 @@ class Robot:
 
     def tip_position(self, q: np.ndarray) -> np.ndarray:
         """End-effector position [m] at ``q``."""
-        pin.framesForwardKinematics(self.model, self.data, self.pinocchio_q(np.asarray(q, dtype=float)))
+        self._pin.framesForwardKinematics(self.model, self.data, self.pinocchio_q(np.asarray(q, dtype=float)))
         return self.data.oMf[self.frame_id].translation.copy()
 
     @property
     def reach(self) -> float:
         """Upper bound of the end-effector's distance from the first joint [m]."""
         return float(self.link_lengths.sum())
+
+    def __getstate__(self) -> dict:
+        # The views point into this robot's Pinocchio data: a copy (pickle, deepcopy) makes its own.
+        return {k: v for k, v in self.__dict__.items() if k not in ("_pin", "_kinematics", "_views")}
+
+    def __setstate__(self, state: dict) -> None:
+        import pinocchio
+
+        from . import kinematics
+
+        self.__dict__.update(state, _pin=pinocchio, _kinematics=kinematics)
+        self._views = kinematics.pinocchio_views(self)
 
     def __repr__(self) -> str:
         return f"Robot({self.source!r}, n={self.n}, end_effector={self.end_effector!r})"
@@ -457,6 +463,8 @@ def chain_lock(model: pin.Model, end_effector: str,
     frame = model.frames[model.getFrameId(end_effector)]
     chain = set(model.supports[frame.parentJoint])
     to_lock = [j for j in range(1, model.njoints) if j not in chain]
+    import pinocchio as pin
+
     q_ref = pin.neutral(model)
     for name, value in (locked_q or {}).items():
         if not model.existJointName(name):
@@ -484,4 +492,6 @@ def _reduce_to_chain(model: pin.Model, end_effector: str, locked_q: dict[str, fl
     to_lock, q_ref = chain_lock(model, end_effector, locked_q)
     if not to_lock:
         return model
+    import pinocchio as pin
+
     return pin.buildReducedModel(model, to_lock, q_ref)

@@ -22,7 +22,7 @@ from .errors import ConfigError, PlanningError
 from .loop import LoopOutcome, LoopSettings, run_loop
 from .planning import Deadline, grid_cell_count, plan_path
 from .results import RunResult, check_output_dir
-from .task_space import TaskSpace, slerp_path
+from .task_space import TaskSpace
 
 __all__ = ["MAX_GRID_CELLS", "loop_settings", "run"]
 
@@ -91,7 +91,7 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
         result = early(*failure)
     else:
         try:
-            path = _plan(space, start, controller.scene, planner, base, budget)
+            path = _plan(space, start, controller, config.robot.collision, planner, base, budget)
         except PlanningError as err:
             result = early(err.reason_code, str(err))
         else:
@@ -107,14 +107,19 @@ def run(config: Config, out_dir: str | Path | None = None, progress: bool = Fals
     return result
 
 
-def _plan(space: TaskSpace, start: np.ndarray, scene, planner, base: np.ndarray, deadline: Deadline) -> np.ndarray:
-    """The tip's path in the task's own rows (a pose path turns the orientation along it)."""
-    positions = plan_path(start[:len(space.rows)], scene.goal, scene.obstacles, planner, base=base,
-                          deadline=deadline)
+def _plan(space: TaskSpace, start: np.ndarray, controller: Controller, collision: str, planner, base: np.ndarray,
+          deadline: Deadline) -> np.ndarray:
+    """The tip's path in the task's own rows. A pose path turns the orientation along it and
+    is planned again, with more clearance, where the volume the hand carries would not fit."""
+    scene = controller.scene
     if space.kind != "pose":
-        return positions
+        return plan_path(start[:len(space.rows)], scene.goal, scene.obstacles, planner, base=base, deadline=deadline)
+    from .planning.carried import CarriedVolume, plan_pose_path
+
     goal_orientation = scene.goal_orientation if scene.goal_orientation is not None else start[3:]
-    return slerp_path(positions, start[3:], goal_orientation)
+    goal = np.concatenate([scene.goal, goal_orientation])
+    carried = CarriedVolume.for_robot(controller.robot, collision)
+    return plan_pose_path(start, goal, scene.obstacles, planner, carried, base=base, deadline=deadline)
 
 
 def _check_grid_size(planner, start: np.ndarray, goal: np.ndarray, base: np.ndarray, file: str | None) -> None:

@@ -153,9 +153,14 @@ class SingularEscape:
 
     @staticmethod
     def _signed(controller: "Controller", tick: "Tick", qdot: np.ndarray, push: np.ndarray) -> np.ndarray | None:
-        """``qdot + t (+-push)`` on the better side (feasible, no fault, clearance, error), or
-        None when neither side gets closer to the target than ``q`` is (the step is accepted
-        only on an actual decrease, as a trust region accepts a step)."""
+        """``qdot + t (+-push)`` on the better side (no fault, feasible, along ``qdot``,
+        clearance, error), or None when neither side gets closer to the target than ``q`` is
+        (the step is accepted only on an actual decrease, as a trust region accepts a step).
+
+        Near (not at) the saddle the method's own ``qdot`` already leans to one side, the
+        branch the arm would take without the escape; the escape keeps it. Against it, a
+        low-weight WLN control of Tables 1-4 (5 links, K = 1, W x 0.05) was pushed onto the
+        other elbow branch at iteration 622 and folded into itself 34,000 iterations later."""
         constraints = None
         if controller.limits:   # the solve's own constraints of this tick; gathered again only if it kept none
             constraints = controller.method.last_constraints or gather_constraints(controller.limits, tick)
@@ -171,7 +176,9 @@ class SingularEscape:
             if not distance < now:
                 continue
             clearance = controller.evaluate(q_next).min_clearance_m
-            key = (controller.fault_at(q_next) is None, t, -math.inf if clearance is None else clearance, -distance)
+            along = float(sign * push.dot(qdot)) > 1e-6 * float(push.dot(push))   # qdot above rounding noise
+            key = (controller.fault_at(q_next) is None, t, along, -math.inf if clearance is None else clearance,
+                   -distance)
             if best_key is None or key > best_key:
                 best, best_key = candidate, key
         return best

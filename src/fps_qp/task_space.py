@@ -29,10 +29,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-import pinocchio as pin
+from typing import TYPE_CHECKING
 
-from .robot import KinematicState
+import numpy as np
+
+if TYPE_CHECKING:
+    from .robot import KinematicState
 
 __all__ = ["TASKS", "TaskSpace", "quaternion_of", "rotation_of", "slerp_path"]
 
@@ -42,6 +44,8 @@ TASKS = ("planar", "position", "pose")
 
 def quaternion_of(rotation: np.ndarray) -> np.ndarray:
     """``(x, y, z, w)`` of a rotation matrix, with ``w >= 0``."""
+    import pinocchio as pin
+
     quat = pin.Quaternion(np.asarray(rotation, dtype=float)).coeffs().copy()
     return -quat if quat[3] < 0 else quat
 
@@ -49,6 +53,8 @@ def quaternion_of(rotation: np.ndarray) -> np.ndarray:
 def rotation_of(quaternion: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion ``(x, y, z, w)``."""
     x, y, z, w = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    import pinocchio as pin
+
     return pin.Quaternion(w, x, y, z).toRotationMatrix()
 
 
@@ -59,6 +65,8 @@ def slerp_path(positions: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np
     steps = np.linalg.norm(np.diff(positions, axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(steps)])
     fraction = arc / arc[-1] if arc[-1] > 0 else np.linspace(0.0, 1.0, len(positions))
+    import pinocchio as pin
+
     q0 = pin.Quaternion(start[3], *start[:3]).normalized()
     q1 = pin.Quaternion(goal[3], *goal[:3]).normalized()
     out = np.empty((len(positions), 7))
@@ -137,6 +145,8 @@ class TaskSpace:
         # of the joints' world angular columns.
         angular = state.jacobian_world[3:]
         if error is not None:
+            import pinocchio as pin
+
             angular = pin.Jlog3(pin.exp3(error[3:])) @ angular
         return np.vstack([state.tip_jacobian, angular])
 
@@ -164,6 +174,8 @@ class TaskSpace:
             return target - state.tip[:2]
         if self.kind == "position":
             return target - state.tip
+        import pinocchio as pin
+
         rotation = rotation_of(target[3:]) @ state.tip_rotation.T
         return np.concatenate([target[:3] - state.tip, pin.log3(rotation)])
 

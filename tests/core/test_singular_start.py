@@ -151,3 +151,32 @@ def test_the_case_studies_never_escape() -> None:
             controller = fps_qp.Controller.from_config(config)
             assert fps_qp.run(config, controller=controller).status == "reached"
             assert controller.singular.escapes == 0, (name, method)
+
+
+def test_the_escape_side_ignores_a_rounding_level_method_step() -> None:
+    """Goals 1e-13 m either side of the arm's axis give a method step of ~1e-12 rad/s that
+    leans either way: the escape picks the same side (the clearer one) for both."""
+    steps = []
+    for y in (1e-13, -1e-13):
+        config = fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml", [
+            f"scene.goal=[0.15, {y}]", "scene.obstacles=[{center: [0.2, 0.03], radius: 0.01}]",
+            "scene.obstacle_influence=0.05"])
+        controller = fps_qp.Controller.from_config(config)
+        controller.set_target(np.array([0.15, y]))
+        steps.append(controller.step(controller.q0, 0.01))
+        assert controller.singular.escapes == 1
+    np.testing.assert_allclose(steps[0].q_next, steps[1].q_next, atol=1e-9)
+
+
+def test_the_escape_keeps_the_branch_the_method_leans_to() -> None:
+    """A WLN control of Tables 1-4 (5 links, K = 1, W at FPS's floor): the escape fires near
+    the stretched arm where WLN's own small step leans to one elbow branch. Stepping to the
+    other branch made this run fold into itself 34,000 iterations later; kept, it reaches."""
+    config = fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml", [
+        "controller.method=wln", "weights.primary=5000", "controller.solver=closed-form",
+        "controller.hard_joint_limits=false", "controller.gain=1", "weights.obstacle=2e6",
+        "scene.obstacle_influence=0.01"])
+    controller = fps_qp.Controller.from_config(config)
+    result = fps_qp.run(config, controller=controller)
+    assert controller.singular.escapes >= 1
+    assert result.reached, result.reason

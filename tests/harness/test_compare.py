@@ -119,6 +119,11 @@ def test_summary_cells_recomputed_from_runs_csv(smoke_run):
     expected = (f"{fps_t / wln_t:.2f} x as long" if fps_t >= 2 * wln_t
                 else f"{abs(change):.1f} % {'faster' if change < 0 else 'slower'}")
     assert relative["fps"]["5 links"] == expected
+    fps_n = statistics.median(r["iterations"] for r in rows if r["controller.method"] == "fps" and not r["control"])
+    wln_n = statistics.median(r["iterations"] for r in rows if r["controller.method"] == "wln")
+    fewer = (fps_n / wln_n - 1) * 100
+    assert tables["median iterations vs wln"]["fps"]["5 links"] == (
+        "same" if fps_n == wln_n else f"{abs(fewer):.1f} % {'fewer' if fewer < 0 else 'more'}")
     assert (out / "smoke_wall_time_s.png").stat().st_size > 0
     assert (out / "smoke_iterations.png").stat().st_size > 0
 

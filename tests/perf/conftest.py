@@ -21,10 +21,10 @@ def interpret_kernels(monkeypatch, *modules) -> None:
 def kernel_path(request, monkeypatch) -> str:
     """Run a test once on the compiled (numba) kernels of the kinematics and geometry and
     once on the same kernels interpreted (the path without numba)."""
-    from fps_qp import compiled, geometry, robot
+    from fps_qp import compiled, geometry, kinematics
 
     if request.param == "compiled" and not compiled.COMPILED:
         pytest.skip("numba not installed (or FPS_QP_NUMBA=0): no compiled kernels")
     if request.param == "interpreted":
-        interpret_kernels(monkeypatch, geometry, robot)
+        interpret_kernels(monkeypatch, geometry, kinematics)
     return request.param

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import fps_qp
-from fps_qp import compiled, geometry, robot as robot_module
+from fps_qp import compiled, geometry, kinematics
 from fps_qp.geometry import ObstaclePairs, first_self_collision, link_obstacle_pairs
 from fps_qp.robot import Robot, bundled_urdf
 from fps_qp.scene import Obstacle, Scene
@@ -119,6 +119,21 @@ def test_non_parallel_axes_use_the_reference_path() -> None:
     assert robot._parallel_axis is None
     q = np.array([0.3, -0.7, 1.1])
     np.testing.assert_array_equal(robot.state(q).joint_points, robot.state_reference(q).joint_points)
+
+
+@pytest.mark.parametrize("arm", ["panda", "ur5"])
+def test_state_of_3d_arms_is_the_reference_bit_for_bit(arm: str, kernel_path: str) -> None:
+    """The kernel's tip Jacobian is the numpy shift's sums in the same order, and the
+    origins are Pinocchio's placements: every array equal, not just close."""
+    robot = Robot.from_example_robot_data(arm)
+    assert robot._parallel_axis is None
+    rng = np.random.default_rng(3)
+    lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+    for _ in range(25):
+        q = rng.uniform(lo, hi)
+        fast, ref = robot.state(q), robot.state_reference(q)
+        for name in ("q", "joint_points", "tip", "tip_jacobian", "jacobian_world", "tip_rotation"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
 
 
 def test_state_does_not_alias_the_callers_q() -> None:
@@ -323,7 +338,7 @@ def test_compiled_kernels_give_their_python_source_bit_for_bit(panda: Robot, mon
 
     fast = evaluate()
     with monkeypatch.context() as m:
-        interpret_kernels(m, geometry, robot_module)
+        interpret_kernels(m, geometry, kinematics)
         assert not hasattr(geometry.rows_kernel, "py_func")
         slow = evaluate()
     for a, b in zip(fast, slow):
@@ -388,3 +403,37 @@ def test_cache_dir_follows_xdg(monkeypatch, tmp_path: Path) -> None:
     assert compiled.cache_dir() == tmp_path / "fps-qp" / "numba"
     monkeypatch.delenv("XDG_CACHE_HOME")
     assert compiled.cache_dir() == Path.home() / ".cache" / "fps-qp" / "numba"
+
+
+def test_pinocchio_arrays_are_read_through_live_views() -> None:
+    """The bulk path is the one taken (one strided view of every joint placement), and its
+    fallbacks (placements one by one; no views at all) give the same state bit for bit."""
+    robot = Robot.from_example_robot_data("panda")
+    assert robot._views is not None and robot._views[3] is not None
+    assert robot._views[3].shape == (robot.n, 3) and not robot._views[3].flags.writeable
+    q = np.linspace(-0.5, 0.5, robot.n)
+    bulk = robot.state(q)
+    views = robot._views
+    try:
+        robot._views = views[:3] + (None,)
+        one_by_one = robot.state(q)
+        robot._views = None
+        reference_path = robot.state(q)
+    finally:
+        robot._views = views
+    for name in ("joint_points", "tip", "tip_jacobian", "jacobian_world", "tip_rotation"):
+        np.testing.assert_array_equal(getattr(one_by_one, name), getattr(bulk, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(reference_path, name), getattr(bulk, name), err_msg=name)
+    assert bulk.jacobian_world.flags.f_contiguous   # Pinocchio's layout, as before
+
+
+def test_a_copied_robot_reads_its_own_pinocchio_data() -> None:
+    import copy
+    import pickle
+
+    robot = Robot.from_example_robot_data("ur5")
+    q = np.linspace(-1.0, 1.0, robot.n)
+    for twin in (copy.deepcopy(robot), pickle.loads(pickle.dumps(robot))):
+        assert twin._views[0].__array_interface__["data"][0] != robot._views[0].__array_interface__["data"][0]
+        np.testing.assert_array_equal(twin.state(q).joint_points, robot.state_reference(q).joint_points)
+        np.testing.assert_array_equal(twin.state(q).tip_jacobian, robot.state_reference(q).tip_jacobian)

@@ -107,3 +107,25 @@ def check_result_files(out: Path, config_path: Path | None = None, config=None) 
     # the tip columns are the forward kinematics of the joint columns
     np.testing.assert_allclose(robot.state(q[-1]).tip[:2], tip[-1], atol=1e-12)
     return doc
+
+
+# A 5-link run whose tolerance is the one %s: 1e-300 makes it spin until its budget
+# kills it (the process tests), 0.005 makes it reach at once.
+SPINNING_BASE = """\
+robot:
+  planar_chain: {links: 5, link_length: 0.067, joint_limit_deg: 100}
+  initial_q_deg: [30, 20, 20, 20, 10]
+scene:
+  goal: [0.05, 0.22]
+  obstacles:
+    - {center: [0.2, 0.2], radius: 0.012}
+  obstacle_influence: 0.02
+controller:
+  method: wln
+  gain: 10
+  tolerance: %s
+  stall_iterations: 0
+  max_iterations: 100000000
+planner:
+  resolution: 0.004
+"""

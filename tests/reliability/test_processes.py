@@ -20,33 +20,15 @@ from pathlib import Path
 import pytest
 
 from fps_qp.config import config_to_dict, load_config
-from fps_qp.harness.compare import LOCK_NAME, _OutputLock
+from fps_qp.harness.comparison import LOCK_NAME, _OutputLock
 from fps_qp.harness.executors import LocalExecutor, run_in_subprocess
 from fps_qp.harness.plan import RunTask
 from fps_qp.harness.worker import kill_group
 
-from .helpers import cli
+from .helpers import SPINNING_BASE, cli
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
-BASE = """\
-robot:
-  planar_chain: {links: 5, link_length: 0.067, joint_limit_deg: 100}
-  initial_q_deg: [30, 20, 20, 20, 10]
-scene:
-  goal: [0.05, 0.22]
-  obstacles:
-    - {center: [0.2, 0.2], radius: 0.012}
-  obstacle_influence: 0.02
-controller:
-  method: wln
-  gain: 10
-  tolerance: %s
-  stall_iterations: 0
-  max_iterations: 100000000
-planner:
-  resolution: 0.004
-"""
 SPIN, QUICK = "1.0e-300", "0.005"
 
 
@@ -54,7 +36,7 @@ def _spec(root: Path, name: str, *, jobs: int, budget: float = 60.0, tolerance: 
           stage2_spins: bool = False, repeats: int = 2) -> Path:
     """A spec over the spinning (or quick) base; with ``stage2_spins`` the FPS runs are quick
     and only their constant-weight controls (stage 2) spin."""
-    (root / f"{name}_base.yaml").write_text(BASE % (QUICK if stage2_spins else tolerance))
+    (root / f"{name}_base.yaml").write_text(SPINNING_BASE % (QUICK if stage2_spins else tolerance))
     lines = [f"base: {name}_base.yaml", f"repeats: {repeats}", f"jobs: {jobs}", f"budget_s: {budget}",
              "kill_margin_s: 5", "axes:", "  controller.method: [fps]" if stage2_spins else "  controller.method: [wln]"]
     if stage2_spins:
@@ -231,7 +213,7 @@ def test_kill_group_takes_what_a_run_started() -> None:
 
 def _write_base(directory: Path, tolerance: str) -> Path:
     path = directory / "base.yaml"
-    path.write_text(BASE % tolerance)
+    path.write_text(SPINNING_BASE % tolerance)
     return path
 
 

@@ -13,14 +13,37 @@ range and documentation), :mod:`.validation` (plain data -> :class:`Config`),
 of configs, specs and rig.yaml, with its caps), :mod:`.keys` (the key table).
 """
 
-from .keys import describe_keys
-from .loading import apply_overrides, load_config, parse_overrides
-from .reading import parse_yaml, read_yaml_file, short_repr, yaml_load
-from .schema import (COLLISION_MODELS, COMMAND_LINE, FPS_TASKS, MAX_ITEMS, MAX_LENGTH_M, MAX_LINKS,
-                     ROBOT_SOURCES, TASK_CHOICES, Config, ControllerConfig, GradientConfig,
-                     ObstacleConfig, PlanarChainConfig, RobotConfig, SceneConfig, WeightsConfig,
-                     config_to_dict)
-from .validation import config_from_dict, resolve_paths, resolve_urdf
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from ..lazy import lazy_names
+
+#: The submodule of each public name, imported on first use (PEP 562): the schema pulls in
+#: the task, limit and method modules for its choices, which ``import fps_qp`` must not.
+_LAZY = {
+    **dict.fromkeys(("describe_keys",), "keys"),
+    **dict.fromkeys(("apply_overrides", "load_config", "parse_overrides"), "loading"),
+    **dict.fromkeys(("parse_yaml", "read_yaml_file", "short_repr", "yaml_load"), "reading"),
+    **dict.fromkeys(("COLLISION_MODELS", "COMMAND_LINE", "FPS_TASKS", "MAX_ITEMS", "MAX_LENGTH_M", "MAX_LINKS",
+                     "ROBOT_SOURCES", "TASK_CHOICES", "Config", "ControllerConfig", "GradientConfig",
+                     "ObstacleConfig", "PlanarChainConfig", "RobotConfig", "SceneConfig", "WeightsConfig",
+                     "config_to_dict"), "schema"),
+    **dict.fromkeys(("config_from_dict", "resolve_paths", "resolve_urdf"), "validation"),
+}
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .keys import describe_keys
+    from .loading import apply_overrides, load_config, parse_overrides
+    from .reading import parse_yaml, read_yaml_file, short_repr, yaml_load
+    from .schema import (COLLISION_MODELS, COMMAND_LINE, FPS_TASKS, MAX_ITEMS, MAX_LENGTH_M, MAX_LINKS,
+                         ROBOT_SOURCES, TASK_CHOICES, Config, ControllerConfig, GradientConfig,
+                         ObstacleConfig, PlanarChainConfig, RobotConfig, SceneConfig, WeightsConfig,
+                         config_to_dict)
+    from .validation import config_from_dict, resolve_paths, resolve_urdf
+
+
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())
 
 __all__ = [
     "Config", "RobotConfig", "PlanarChainConfig", "SceneConfig", "ObstacleConfig",

@@ -95,7 +95,17 @@ class RobotConfig:
 class ObstacleConfig:
     center: tuple[float, ...] = _f((0.0, 0.0), "centre: (x, y) of a cylinder's axis, (x, y, z) of a sphere", "m")
     radius: float = _f(0.012, "radius", "m", lo=0, lo_open=True)
-    shape: str = _f("cylinder", "cylinder (vertical, infinite height: the paper's) or sphere", choices=SHAPES)
+    shape: str = _f("cylinder", "cylinder (vertical, infinite height: the paper's; finite with length), sphere, box, capsule, halfspace or mesh "
+                    "(the last four and the finite cylinder for 3-D tasks, measured exactly through coal)", choices=SHAPES)
+    size: tuple[float, ...] | None = _f(None, "box: full extents along its own axes (x, y, z)", "m", lo=0, lo_open=True, length=3)
+    orientation: tuple[float, ...] | None = _f(None, "box, mesh: orientation of its axes as a quaternion (x, y, z, w); default the world's", length=4)
+    length: float | None = _f(None, "capsule, cylinder: length of the axis segment through center (a cylinder with a length is finite and needs center (x, y, z))", "m",
+                              lo=0, lo_open=True)
+    axis: tuple[float, ...] | None = _f(None, "capsule, finite cylinder: direction of the axis; default (0, 0, 1)", length=3)
+    normal: tuple[float, ...] | None = _f(None, "halfspace: normal of its boundary plane through center, pointing into free space (a floor: (0, 0, 1))", length=3)
+    file: str | None = _f(None, "mesh: file coal loads (STL, OBJ, DAE...), relative to the config file; placed at center, turned by orientation")
+    scale: float = _f(1.0, "mesh: factor on the file's coordinates (0.001 for a file in mm)", lo=0, lo_open=True)
+    convex: bool = _f(False, "mesh: use the mesh's convex hull (it has an inside, which a triangle soup has not)")
 
 
 @dataclass(frozen=True)
@@ -104,7 +114,10 @@ class SceneConfig:
     goal_orientation: tuple[float, ...] | None = _f(None, "pose task: goal orientation as a quaternion (x, y, z, w); default the start orientation", length=4)
     obstacles: tuple[ObstacleConfig, ...] = _f((), "obstacles, a list of entries {center: [x, y], radius: r} (a vertical cylinder, "
                                                   "the planar task's only shape; shape: cylinder is the default) or {center: [x, y, z], radius: r, "
-                                                  "shape: sphere} (3-D tasks); e.g. obstacles: [{center: [0.1, 0.12], radius: 0.012}]")
+                                                  "shape: sphere} (3-D tasks); e.g. obstacles: [{center: [0.1, 0.12], radius: 0.012}]; "
+                                                  "3-D tasks also take {shape: box, center: [x, y, z], size: [sx, sy, sz], orientation: [qx, qy, qz, qw]}, "
+                                                  "{shape: capsule, center, radius, length, axis}, {shape: cylinder, center: [x, y, z], radius, length, axis}, "
+                                                  "{shape: halfspace, center, normal} and {shape: mesh, file, center, orientation, scale, convex}")
     obstacle_influence: float = _f(0.02, "d0 of the obstacle task, from the obstacle surface", "m", lo=0)
 
 
@@ -135,6 +148,11 @@ class ControllerConfig:
     safety_distance: float = _f(0.002, "d_s of the velocity damper, from the obstacle surface", "m", lo=0)
     damper_influence: float = _f(0.03, "a pair gets a damper row below this clearance", "m", lo=0, lo_open=True)
     self_collision: bool = _f(True, "fail when two non-adjacent links cross")
+    self_collision_avoidance: bool = _f(False, "QP only: velocity dampers (damper_form, damper_gain, damper_speed) keep every checked pair of link capsules "
+                                        "(robot.link_radii) >= self_collision_distance apart; the pairs: non-adjacent links, minus those the arm's SRDF "
+                                        "disables (example-robot-data's, found beside its URDF) and those always closer than self_collision_distance")
+    self_collision_distance: float = _f(0.01, "d_s of the self-collision dampers, between two link capsule surfaces", "m", lo=0)
+    self_collision_influence: float = _f(0.05, "a link pair gets a self-collision damper row below this distance", "m", lo=0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -143,6 +161,8 @@ class WeightsConfig:
     obstacle: float = _f(2.0e7, "Wc of the obstacle task (paper: 20 per mm^2)", "1/m^2", lo=0)
     joint_limit: float = _f(50.0, "W_W, peak of the joint-limit weight Eq. (10)", "1/rad^2", lo=0)
     damping: float = _f(50.0, "Ws, singularity damping Eq. (8)", "1/rad^2", lo=0)
+    self_collision: float = _f(0.0, "weight of the soft self-collision task (the obstacle task's term on each link pair closer than controller.self_collision_influence, "
+                               "pairs as for controller.self_collision_avoidance); 0: no task", "1/m^2", lo=0)
     task_axes: tuple[float, ...] | None = _f(None, "per-axis factors of W, one per task row (x, y[, z][, rx, ry, rz]), each >= 0; default 1 for the position rows and, for a pose task, (tolerance / orientation_tolerance)^2 m^2/rad^2 for the rotation rows, so that an error at the position tolerance and one at the orientation tolerance cost the same (5 mm ~ 2 deg: 1 mm ~ 0.4 deg)",
                                               lo=0)
     joint_limit_margin_deg: float = _f(10.0, "rho of Eq. (10): width of the ramp inside each limit", "deg",

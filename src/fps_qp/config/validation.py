@@ -49,7 +49,7 @@ def config_from_dict(data: Mapping[str, Any], file: str | Path | None = None, *,
         built["robot"] = _robot_source(built["robot"], sections.get("robot") or {}, file)
         built["planner"] = _planner_resolution(built, sections.get("planner") or {}, file, command_line)
         _check_controller(built["controller"], file)
-        _check_geometry(built["scene"], file)
+        built["scene"] = _check_geometry(built["scene"], file)
     except ConfigError as err:
         if err.key and set_by(err.key, tuple(command_line)):
             raise ConfigError(err.key, err.why, COMMAND_LINE) from err
@@ -150,7 +150,7 @@ def _check_controller(controller: ControllerConfig, file) -> None:
         raise ConfigError("controller.solver",
                           f"unknown or uninstalled QP solver {short_repr(controller.solver)}; use {CLOSED_FORM!r} or one of: "
                           + ", ".join(available_solvers()), file)
-    hard = [k for k in ("hard_joint_limits", "obstacle_dampers") if getattr(controller, k)]
+    hard = [k for k in ("hard_joint_limits", "obstacle_dampers", "self_collision_avoidance") if getattr(controller, k)]
     if controller.max_joint_speed is not None:
         hard.append("max_joint_speed")
     if hard and (controller.solver == CLOSED_FORM or get_method(controller.method).closed_form_only):
@@ -160,22 +160,64 @@ def _check_controller(controller: ControllerConfig, file) -> None:
                           "cannot enforce inequalities", file)
 
 
-def _check_geometry(scene: SceneConfig, file) -> None:
-    """Shapes of the scene: obstacle centres and goal of 2 or 3 values, a unit goal quaternion."""
-    for i, obstacle in enumerate(scene.obstacles):
-        if not all(math.isfinite(v) for v in obstacle.center):
-            raise ConfigError(f"scene.obstacles[{i}].center", "must be finite", file)
-        want = 3 if obstacle.shape == "sphere" else 2
-        if len(obstacle.center) != want:
-            what = "a sphere needs (x, y, z)" if want == 3 else "a vertical cylinder needs (x, y) of its axis"
-            raise ConfigError(f"scene.obstacles[{i}].center", f"must have {want} values ({what}), got "
-                              f"{len(obstacle.center)}", file)
+#: The keys each obstacle shape takes besides ``shape`` and ``center`` (a cylinder with a
+#: ``length`` is finite and takes ``axis`` too).
+SHAPE_KEYS = {"cylinder": ("radius", "length", "axis"), "sphere": ("radius",), "box": ("size", "orientation"),
+              "capsule": ("radius", "length", "axis"), "halfspace": ("normal",),
+              "mesh": ("file", "orientation", "scale", "convex")}
+_SHAPE_NEEDS = {"box": ("size",), "capsule": ("length",), "halfspace": ("normal",), "mesh": ("file",)}
+
+
+def _check_geometry(scene: SceneConfig, file) -> SceneConfig:
+    """Shapes of the scene: each obstacle entry (:func:`_check_obstacle`), a goal of 2 or 3
+    values, a unit goal quaternion. Returns the scene with mesh files made absolute."""
+    obstacles = tuple(_check_obstacle(i, obstacle, file) for i, obstacle in enumerate(scene.obstacles))
+    if any(new is not old for new, old in zip(obstacles, scene.obstacles)):
+        scene = dataclasses.replace(scene, obstacles=obstacles)
     if len(scene.goal) not in (2, 3):
         raise ConfigError("scene.goal", f"must have 2 values (x, y) or 3 (x, y, z), got {len(scene.goal)}", file)
     quat = scene.goal_orientation
     norm = math.hypot(*quat) if quat is not None else 1.0
     if not math.isclose(norm, 1.0, abs_tol=1e-3):
         raise ConfigError("scene.goal_orientation", f"must be a unit quaternion (x, y, z, w), got norm {norm:.4g}", file)
+    return scene
+
+
+def _check_obstacle(i: int, obstacle, file):
+    """One ``scene.obstacles`` entry: a finite centre of 2 values (the paper's vertical
+    cylinder) or 3, the keys its shape needs and none it does not take, non-zero vectors, a
+    mesh file that exists (made absolute, relative to the config file)."""
+    key = f"scene.obstacles[{i}]"
+    shape = obstacle.shape
+    if not all(math.isfinite(v) for v in obstacle.center):
+        raise ConfigError(f"{key}.center", "must be finite", file)
+    vertical = shape == "cylinder" and obstacle.length is None
+    want = 2 if vertical else 3
+    if len(obstacle.center) != want:
+        what = "a vertical cylinder needs (x, y) of its axis" if vertical else f"a {shape} needs (x, y, z)"
+        raise ConfigError(f"{key}.center", f"must have {want} values ({what}), got {len(obstacle.center)}", file)
+    defaults = {f.name: f.default for f in dataclasses.fields(obstacle)}
+    takes = SHAPE_KEYS[shape] if not vertical else ("radius",)
+    for name in SHAPE_KEYS["mesh"] + SHAPE_KEYS["capsule"] + ("size", "normal"):
+        if name not in takes and getattr(obstacle, name) != defaults[name]:
+            raise ConfigError(f"{key}.{name}", f"a {'vertical cylinder' if vertical else shape} takes no {name} "
+                              f"(its keys: center, {', '.join(takes)})", file)
+    for name in _SHAPE_NEEDS.get(shape, ()):
+        if getattr(obstacle, name) is None:
+            raise ConfigError(f"{key}.{name}", f"a {shape} needs {name}", file)
+    for name in ("axis", "normal", "orientation"):
+        value = getattr(obstacle, name)
+        if value is not None and not math.hypot(*value) > 1e-9:
+            raise ConfigError(f"{key}.{name}", "must not be the zero vector", file)
+    if shape == "mesh":
+        base = Path(file).resolve().parent if file is not None else Path.cwd()
+        path = Path(obstacle.file) if Path(obstacle.file).is_absolute() else base / obstacle.file
+        if not path.is_file():
+            raise ConfigError(f"{key}.file", f"mesh file not found: {short_repr(obstacle.file)} (looked for "
+                              f"{short_repr(str(path), 300)})", file)
+        if str(path) != obstacle.file:
+            obstacle = dataclasses.replace(obstacle, file=str(path))
+    return obstacle
 
 
 def _check_keys(data: Any, allowed: Mapping[str, Any] | list[str], prefix: str, file) -> dict:
@@ -226,6 +268,11 @@ def _cross_checks(cls: type, obj: Any, prefix: str, file) -> None:
             raise ConfigError(f"{prefix}.damper_influence",
                               f"must be > {prefix}.safety_distance ({obj.safety_distance:g} m), got "
                               f"{obj.damper_influence:g}: a pair must get its damper row before it "
+                              "reaches the safety distance", file)
+        if obj.self_collision_avoidance and obj.self_collision_influence <= obj.self_collision_distance:
+            raise ConfigError(f"{prefix}.self_collision_influence",
+                              f"must be > {prefix}.self_collision_distance ({obj.self_collision_distance:g} m), got "
+                              f"{obj.self_collision_influence:g}: a link pair must get its damper row before it "
                               "reaches the safety distance", file)
 
 

@@ -5,6 +5,7 @@
     from fps_qp.harness import compare, load_spec
     outcome = compare(load_spec("experiments/paper_tables.yaml"), jobs=1, progress=True)
 
+* :mod:`.comparison`: :func:`compare`, the sweep itself (its lock, resume, tables, charts);
 * :mod:`.spec`: the spec format (axes, named override bundles, exclusions, controls, tables)
   and its validation (:mod:`.spec_values`: the checks of single values);
 * :mod:`.plan`: cells, their resolved configs and run keys;
@@ -15,9 +16,14 @@
 * :mod:`.machine`: CPU, cores, versions.
 """
 
-from .compare import CompareOutcome, compare
-from .plan import Cell, RunTask, build_cells, run_key
-from .spec import CompareSpec, load_spec, spec_from_dict
+from ..lazy import lazy_names
+
+# The submodules load on first use (PEP 562): ``fps-qp --help`` imports .cli, and with it
+# this package, without the configs, the planner and the solvers.
+_LAZY = {"CompareOutcome": "comparison", "compare": "comparison", "Cell": "plan", "RunTask": "plan",
+         "build_cells": "plan", "run_key": "plan", "CompareSpec": "spec", "load_spec": "spec",
+         "spec_from_dict": "spec"}
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())
 
 __all__ = ["CompareOutcome", "CompareSpec", "Cell", "RunTask", "build_cells", "compare", "load_spec",
            "run_key", "spec_from_dict"]

@@ -12,7 +12,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from ..config import parse_overrides
     from ..errors import ConfigError
     from ..results import check_output_dir, named_folder
-    from .compare import compare, make_executor
+    from .comparison import compare, make_executor
     from .spec import MAX_JOBS, MAX_REPEATS, load_spec
 
     spec = load_spec(args.spec)

@@ -1,14 +1,17 @@
 """Where the runs execute: a local pool of processes, or a Dask distributed cluster.
 
-Every run gets its own process, killed when it outlives its deadline (the run's wall-time
-budget, which covers planning and the IK loop, plus a margin for start-up), so that nothing
-hangs and a run that overruns counts as a failure, as in the paper. A run's process leads
-its own process group (the kill takes the group) and cannot outlive ``compare``, even one
-killed with ``kill -9``: the kernel's parent-death signal, a lifeline pipe and an alarm at
-its deadline end it (:func:`~fps_qp.harness.worker.guard_run_process`).
+Every run executes in a run process, killed when the run outlives its deadline (the run's
+wall-time budget, which covers planning and the IK loop, plus a margin for start-up), so
+that nothing hangs and a run that overruns counts as a failure, as in the paper. A run
+process leads its own process group (the kill takes the group) and cannot outlive
+``compare``, even one killed with ``kill -9``: the kernel's parent-death signal, a lifeline
+pipe and an alarm at each run's deadline end it (:func:`~fps_qp.harness.worker.guard_run_process`).
 
-* :class:`LocalExecutor`: at most ``jobs`` processes at once, forked from a forkserver that
-  has imported fps-qp already (spawned where there is no forkserver).
+* :class:`LocalExecutor`: at most ``jobs`` run processes at once, forked from a forkserver
+  that has imported fps-qp and loaded its compiled kernels already (:mod:`fps_qp.warmup`;
+  spawned where there is no forkserver). A process that sent its row takes the next run
+  (forking, and the first touch of the forkserver's memory, cost more than a small run); one
+  killed at a run's deadline is replaced by a fresh one.
 * :class:`DaskExecutor`: the same runs submitted to a ``distributed`` scheduler; each Dask
   task runs ``python -m fps_qp.harness.worker`` in a subprocess with the same deadline.
   The workers need fps-qp importable and the output directory on a shared filesystem.
@@ -16,6 +19,7 @@ its deadline end it (:func:`~fps_qp.harness.worker.guard_run_process`).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import multiprocessing.connection
@@ -28,9 +32,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
+import numpy as np
+
 from ..errors import FpsQpError
 from .plan import RunTask
-from .worker import error_row, execute_task, guard_run_process, kill_group, killed_row, redirect_output
+from .worker import arm_deadline, error_row, execute_task, guard_run_process, kill_group, killed_row, redirect_output
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "run_in_subprocess", "default_jobs"]
 
@@ -58,57 +64,96 @@ class Executor(Protocol):
         """Release what the executor holds."""
 
 
-def _child(task: RunTask, conn, lifeline) -> None:
-    guard_run_process(task.deadline_s, lifeline)
-    try:
+def _serve(tasks, results, lifeline) -> None:
+    """A run process: runs from ``tasks``, one after the other, each row sent on ``results``.
+
+    Guarded once (its own group, the parent-death signal, the lifeline), with each run's
+    alarm armed at its own deadline (:func:`~fps_qp.harness.worker.arm_deadline`); ends when
+    the pool closes ``tasks``.
+    """
+    guard_run_process(None, lifeline)
+    while True:
+        try:
+            task = tasks.recv()
+        except (EOFError, OSError):
+            return
+        arm_deadline(task.deadline_s)
         redirect_output(Path(task.run_dir))
-        conn.send(execute_task(task))
+        with _process_state_kept():
+            row = execute_task(task)
+        arm_deadline(None)
+        results.send(row)
+
+
+@contextlib.contextmanager
+def _process_state_kept():
+    """What one run may change of its process (environment, working folder, numpy's error
+    handling, the SIGINT/SIGTERM handlers) is restored before the next run it serves."""
+    environ, cwd, errors = dict(os.environ), os.getcwd(), np.geterr()
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
     finally:
-        conn.close()
+        os.environ.clear()
+        os.environ.update(environ)
+        os.chdir(cwd)
+        np.seterr(**errors)
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
 
 
 @dataclass
 class _RunProcess:
-    """One run's process as the pool holds it: its result pipe, its lifeline, its clock.
+    """A run process as the pool holds it: its task and result pipes, its lifeline, the run
+    it is on and when that run started.
 
-    The kill rule reads only :attr:`deadline` (this run's start plus its budget), never the
-    process's age, and :meth:`kill` takes the process's whole group: a worker reused for
-    several runs would restart ``started`` with each run and, killed at a run's deadline,
-    be replaced by a fresh one.
+    A process is reused for the next run once it has sent a row; the kill rule reads only
+    :attr:`deadline` (the current run's start plus its budget), never the process's age, and
+    :meth:`kill` takes the process's whole group: a run past its deadline is killed with its
+    process, which the pool replaces by a fresh one.
 
     Attributes:
-        results: Receives the run's row.
-        lifeline: The only write end of the run's lifeline pipe; closing it (or dying)
-            tells the run's watchdog to kill the run (:func:`guard_run_process`).
-        started: ``time.monotonic()`` when the run was handed to the process [s].
+        tasks: Sends the process its next run.
+        results: Receives each run's row.
+        lifeline: The only write end of the process's lifeline pipe; closing it (or dying)
+            tells the process's watchdog to kill it (:func:`guard_run_process`).
+        task: The run it is on (None while idle).
+        started: ``time.monotonic()`` when that run was handed to the process [s].
     """
 
-    task: RunTask
     process: Any
+    tasks: Any
     results: Any
     lifeline: Any
-    started: float
+    task: RunTask | None = None
+    started: float = 0.0
 
     @classmethod
-    def start(cls, context: Any, task: RunTask) -> "_RunProcess":
+    def start(cls, context: Any) -> "_RunProcess":
+        task_r, task_w = context.Pipe(duplex=False)
         receiver, sender = context.Pipe(duplex=False)
         life_r, life_w = context.Pipe(duplex=False)
-        process = context.Process(target=_child, args=(task, sender, life_r), daemon=True,
-                                  name=f"fps-qp run {task.run_id}")
+        process = context.Process(target=_serve, args=(task_r, sender, life_r), daemon=True, name="fps-qp run")
         process.start()
-        sender.close()
-        life_r.close()
-        return cls(task, process, receiver, life_w, time.monotonic())
+        for end in (task_r, sender, life_r):
+            end.close()
+        return cls(process, task_w, receiver, life_w)
+
+    def assign(self, task: RunTask) -> None:
+        """Hand the process its next run (its clock starts now)."""
+        self.task, self.started = task, time.monotonic()
+        self.tasks.send(task)
 
     @property
     def deadline(self) -> float:
-        """When the run is killed (``time.monotonic()`` [s])."""
+        """When the current run is killed (``time.monotonic()`` [s])."""
         return self.started + self.task.deadline_s
 
-    def collect(self) -> dict[str, Any]:
-        """The row of a run whose result pipe is ready (a row, or end of file if it died)."""
+    def collect(self) -> tuple[dict[str, Any], bool]:
+        """``(row, reusable)`` of a run whose result pipe is ready: its row, or the row of a
+        process that died (end of file); a dead process is reaped and not reused."""
         try:
-            row = self.results.recv()
+            return self.results.recv(), True
         except (EOFError, OSError):
             self.process.join(5)
             elapsed = time.monotonic() - self.started
@@ -117,30 +162,32 @@ class _RunProcess:
             else:
                 row = error_row(f"the run's process died (exit code {self.process.exitcode})", elapsed,
                                 code="exception")
-        self.process.join(5)
-        if self.process.is_alive():   # sent its row but does not exit
-            self._kill()
-        self._close()
-        return row
+            self.kill()
+            return row, False
 
     def kill(self) -> dict[str, Any]:
-        """Kill the run at its deadline; its row."""
-        self._kill()
-        self._close()
-        return killed_row(self.task, time.monotonic() - self.started)
-
-    def _kill(self) -> None:
+        """Kill the process (the run at its deadline); the run's row."""
         kill_group(self.process.pid)
         self.process.kill()
         self.process.join()
+        self._close()
+        return killed_row(self.task, time.monotonic() - self.started)
+
+    def stop(self) -> None:
+        """End an idle process: it returns when its task pipe closes; killed if it does not."""
+        self.tasks.close()
+        self.process.join(5)
+        if self.process.is_alive():
+            self.kill()
+        self._close()
 
     def _close(self) -> None:
-        self.results.close()
-        self.lifeline.close()
+        for end in (self.tasks, self.results, self.lifeline):
+            end.close()
 
 
 class LocalExecutor:
-    """At most ``jobs`` runs at once, each in its own process with a hard deadline."""
+    """At most ``jobs`` runs at once, each under a hard deadline, in reused processes."""
 
     name = "local"
 
@@ -149,31 +196,40 @@ class LocalExecutor:
         methods = multiprocessing.get_all_start_methods()
         if "forkserver" in methods:
             self._context = multiprocessing.get_context("forkserver")
-            self._context.set_forkserver_preload(["fps_qp.harness.worker"])
+            # fps_qp.warmup runs one tiny experiment per method in the forkserver: every run
+            # then forks with numba's registries and the kernels loaded (~0.7 s a run otherwise).
+            self._context.set_forkserver_preload(["fps_qp.harness.worker", "fps_qp.warmup"])
         else:
             self._context = multiprocessing.get_context("spawn")
 
     def run(self, tasks: list[RunTask], done: Done) -> None:
         pending = list(reversed(tasks))
-        running: dict[Any, _RunProcess] = {}   # result connection -> its run
+        running: dict[Any, _RunProcess] = {}   # result connection -> its process
+        idle: list[_RunProcess] = []
         try:
             while pending or running:
                 while pending and len(running) < self.jobs:
-                    run = _RunProcess.start(self._context, pending.pop())
-                    running[run.results] = run
-                next_deadline = min(run.deadline for run in running.values())
+                    worker = idle.pop() if idle else _RunProcess.start(self._context)
+                    worker.assign(pending.pop())
+                    running[worker.results] = worker
+                next_deadline = min(worker.deadline for worker in running.values())
                 timeout = max(0.0, next_deadline - time.monotonic())
                 for conn in multiprocessing.connection.wait(list(running), timeout=timeout):
-                    run = running.pop(conn)
-                    done(run.task, run.collect())
+                    worker = running.pop(conn)
+                    row, reusable = worker.collect()
+                    if reusable:                  # before done(): if it raises, close() still ends it
+                        idle.append(worker)
+                    done(worker.task, row)
                 now = time.monotonic()
-                for conn, run in list(running.items()):
-                    if now >= run.deadline:
+                for conn, worker in list(running.items()):
+                    if now >= worker.deadline:
                         del running[conn]
-                        done(run.task, run.kill())
+                        done(worker.task, worker.kill())
         finally:
-            for run in running.values():   # interrupted: leave nothing behind
-                run.kill()
+            for worker in running.values():   # interrupted: leave nothing behind
+                worker.kill()
+            for worker in idle:
+                worker.stop()
 
     def close(self) -> None:
         pass

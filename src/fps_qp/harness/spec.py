@@ -21,6 +21,7 @@ A spec names a base config and the axes to sweep; every combination of axis valu
       - {controller.method: wln, d0: 20 mm}
     controls:                          # constant-weight controls of FPS cells (see below)
       - name: const
+    limit_excess_fails: true           # a reached run past a joint limit counts as failed
     tables:                            # summary.md: one table per remaining axis combination
       - {title: "Table {n}: d0 = {d0}", rows: controller.method, columns: arm, baseline: wln}
 
@@ -28,6 +29,13 @@ A *control* re-runs an FPS cell as ``controller.method: wln`` with the weights o
 FPS scheduled (``fps.tasks``) fixed at ``base weight x final scale``, the scale FPS ended
 with (``fps.final_scale`` of the FPS runs' ``result.json``, the median over repeats). If the
 control is as fast as FPS, the speed-up comes from the final weights, not from adapting them.
+
+A run *reached within limits* when it reached the goal and its largest joint-limit excess
+(``max_joint_limit_excess_rad``) is at most :data:`LIMIT_TOLERANCE_RAD`; ``summary.md``
+counts both in every table. With ``limit_excess_fails: true`` a reached run past that
+tolerance counts as failed (status ``failed``, reason code ``joint_limit_excess``) in the
+spec's ``runs.csv`` and tables; the run's own ``result.json`` and ``row.json`` keep its
+status, so that the setting can be turned off again without re-running.
 
 The precedence of overrides, last wins: base file, ``set``, the axes in order, the
 command line's ``--set``.
@@ -51,7 +59,7 @@ from .spec_values import (as_bool, as_choice, as_int, as_list, as_number, as_str
 
 __all__ = ["AxisValue", "Axis", "ControlSpec", "TableSpec", "ReferenceSpec", "CompareSpec",
            "load_spec", "spec_from_dict", "check_override_key", "METRICS", "Metric", "RESERVED_COLUMNS",
-           "MAX_CELLS", "MAX_REPEATS", "MAX_JOBS"]
+           "MAX_CELLS", "MAX_REPEATS", "MAX_JOBS", "LIMIT_TOLERANCE_RAD"]
 
 MAX_CELLS = 10_000
 """Most cells (combinations of axis values) a spec may sweep."""
@@ -59,6 +67,10 @@ MAX_REPEATS = 1000
 """Most repeats of a cell."""
 MAX_JOBS = 1024
 """Most runs at once."""
+LIMIT_TOLERANCE_RAD = 1e-3
+"""Largest joint-limit excess of a run that counts as within limits [rad] (0.057 deg): far
+above the solvers' tolerance under hard bounds (<= 1e-12 rad measured), far below the
+closed form's excesses (0.3-19 deg)."""
 
 
 @dataclass(frozen=True)
@@ -100,7 +112,8 @@ RESERVED_COLUMNS = frozenset({
 })
 
 _TOP_KEYS = ("name", "description", "base", "set", "repeats", "jobs", "budget_s", "kill_margin_s",
-             "keep_trajectories", "axes", "exclude", "controls", "tables", "reference", "spread", "notes")
+             "keep_trajectories", "axes", "exclude", "controls", "tables", "reference", "spread", "notes",
+             "limit_excess_fails")
 _TABLE_KEYS = ("title", "rows", "columns", "where", "metrics", "baseline")
 _CONTROL_KEYS = ("name", "from", "set")
 
@@ -192,6 +205,8 @@ class CompareSpec:
         kill_margin_s: A run's process is killed ``budget + margin`` seconds after it started [s].
         keep_trajectories: Keep each run's ``trajectory.csv`` (large for long runs).
         spread: ``iqr`` (quartiles) or ``range`` (min-max) in the tables.
+        limit_excess_fails: A reached run whose joint-limit excess exceeds
+            :data:`LIMIT_TOLERANCE_RAD` counts as failed (module docstring).
     """
 
     name: str
@@ -211,6 +226,7 @@ class CompareSpec:
     tables: tuple[TableSpec, ...] = ()
     reference: ReferenceSpec | None = None
     spread: str = "iqr"
+    limit_excess_fails: bool = False
 
     def axis(self, name: str) -> Axis:
         return next(a for a in self.axes if a.name == name)
@@ -276,6 +292,7 @@ def spec_from_dict(data: Any, path: str | Path) -> CompareSpec:
                      for i, item in enumerate(as_list(data.get("tables") or [], "tables", path, MAX_ITEMS))),
         reference=_reference(data.get("reference"), axes, path),
         spread=as_choice(data.get("spread", "iqr"), "spread", ("iqr", "range"), path),
+        limit_excess_fails=as_bool(data.get("limit_excess_fails", False), "limit_excess_fails", path),
     )
     if not spec.tables:
         columns = names[1] if len(names) > 1 else None

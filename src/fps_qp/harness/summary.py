@@ -4,6 +4,8 @@ A table cell gathers the repeats of one cell and reads ``median (spread), k/n``:
 and the spread (quartiles, or min-max) of the metric over the ``k`` runs out of ``n`` that
 reached the goal. A cell where every run failed reads ``failure`` and why. Controls (the
 constant-weight runs of an FPS cell) are rows of their own, right below their FPS row.
+Every table's block also counts the runs that reached and those that reached within
+joint limits (:data:`~fps_qp.harness.spec.LIMIT_TOLERANCE_RAD`), side by side.
 """
 
 from __future__ import annotations
@@ -14,10 +16,14 @@ from typing import Any, Iterable, Mapping, NamedTuple
 
 import numpy as np
 
-from .spec import METRICS, CompareSpec, TableSpec
+from .spec import LIMIT_TOLERANCE_RAD, METRICS, CompareSpec, TableSpec
 
 __all__ = ["Stats", "statistics", "format_number", "format_cell", "add_q_deviation", "render_summary",
-           "table_blocks", "TableBlock", "row_keys", "column_keys", "row_label", "metric_values"]
+           "table_blocks", "TableBlock", "row_keys", "column_keys", "row_label", "metric_values",
+           "within_limits", "fail_limit_excess", "undo_limit_failure", "LIMIT_REASON_CODE"]
+
+LIMIT_REASON_CODE = "joint_limit_excess"
+"""Reason code of a reached run that ``limit_excess_fails`` counts as failed."""
 
 
 class Stats(NamedTuple):
@@ -56,6 +62,32 @@ def format_number(value: float) -> str:
     if a >= 1e-3:
         return f"{value:.3f}"
     return f"{value:.2e}"
+
+
+def within_limits(row: Mapping[str, Any]) -> bool:
+    """The run reached the goal with no joint past its limit by more than the tolerance."""
+    excess = row.get("max_joint_limit_excess_rad")
+    return row["status"] == "reached" and excess is not None and excess <= LIMIT_TOLERANCE_RAD
+
+
+def fail_limit_excess(row: Mapping[str, Any]) -> dict[str, Any]:
+    """``row`` scored under ``limit_excess_fails``: a reached run past the tolerance as failed."""
+    row = dict(row)
+    if row["status"] == "reached" and not within_limits(row):
+        excess = row.get("max_joint_limit_excess_rad")
+        row.update(status="failed", reason_code=LIMIT_REASON_CODE,
+                   reason="reached the goal, but a joint passed its limit by "
+                   + ("an unrecorded amount" if excess is None else f"{np.degrees(excess):.3g} deg")
+                   + f" (more than {np.degrees(LIMIT_TOLERANCE_RAD):.3g} deg; the spec's limit_excess_fails)")
+    return row
+
+
+def undo_limit_failure(row: Mapping[str, Any]) -> dict[str, Any]:
+    """The run's own outcome of a row :func:`fail_limit_excess` scored as failed (runs.csv on resume)."""
+    row = dict(row)
+    if row.get("reason_code") == LIMIT_REASON_CODE:
+        row.update(status="reached", reason_code=None, reason=None)
+    return row
 
 
 def metric_values(rows: list[Mapping[str, Any]], metric: str) -> list[float]:
@@ -171,15 +203,19 @@ def _markdown(header: list[str], body: list[list[str]]) -> list[str]:
     return lines
 
 
-def relative_change(value: float, base: float) -> str:
-    """``value`` against ``base`` in words: "24.6 % faster", "12.0 % slower", "3.67 x as long"."""
+_WORDS = {"wall_time_s": ("faster", "slower", "as long"), "iterations": ("fewer", "more", "as many")}
+
+
+def relative_change(value: float, base: float, words: tuple[str, str, str] = _WORDS["wall_time_s"]) -> str:
+    """``value`` against ``base`` in words: "24.6 % faster", "12.0 % slower", "3.67 x as long"
+    (``words``: less, more, the ratio's; for iterations "fewer", "more", "as many")."""
     if base == 0:
         return "-"
     ratio = value / base
     if ratio >= 2.0:
-        return f"{ratio:.2f} x as long"
+        return f"{ratio:.2f} x {words[2]}"
     change = (ratio - 1.0) * 100.0
-    return f"{abs(change):.1f} % {'faster' if change < 0 else 'slower'}" if change else "same"
+    return f"{abs(change):.1f} % {words[0] if change < 0 else words[1]}" if change else "same"
 
 
 def _relative(block: TableBlock, baseline: str, metric: str) -> list[str]:
@@ -195,9 +231,26 @@ def _relative(block: TableBlock, baseline: str, metric: str) -> list[str]:
             if not ours or not base:
                 line.append("-")
                 continue
-            line.append(relative_change(float(np.median(ours)), float(np.median(base))))
+            line.append(relative_change(float(np.median(ours)), float(np.median(base)),
+                                        _WORDS.get(metric, _WORDS["wall_time_s"])))
         body.append(line)
     header = [f"median {METRICS[metric].title.split(' [')[0]} vs {baseline}",
+              *[c if c is not None else "all" for c in block.columns]]
+    return _markdown(header, body)
+
+
+def _reached_table(block: TableBlock) -> list[str]:
+    """Runs that reached, and that reached within joint limits, per cell: ``k/n, j/n``."""
+    body = []
+    for rk in block.rows:
+        line = [row_label(rk)]
+        for ck in block.columns:
+            runs = block.cells[(rk, ck)]
+            n = len(runs)
+            line.append(f"{sum(r['status'] == 'reached' for r in runs)}/{n}, {sum(map(within_limits, runs))}/{n}"
+                        if n else "")
+        body.append(line)
+    header = [f"reached, reached within joint limits (excess <= {np.degrees(LIMIT_TOLERANCE_RAD):.3g} deg)",
               *[c if c is not None else "all" for c in block.columns]]
     return _markdown(header, body)
 
@@ -211,30 +264,9 @@ def _shown(path) -> str:
         return str(path)
 
 
-def render_summary(spec: CompareSpec, rows: list[dict[str, Any]], sessions: Mapping[str, Any],
-                   command: str, repeats: int) -> str:
-    """The text of ``summary.md``."""
-    add_q_deviation(rows, spec)
-    used = sorted({r["session"] for r in rows if r.get("session")})
-    out = [f"# {spec.name}", ""]
-    if spec.description:
-        out += [spec.description.strip(), ""]
-    statuses = Counter(r["status"] for r in rows)
-    out += [f"Spec `{spec.source.name}` on base config `{spec.base.name}`; {repeats} repeat(s) per cell; "
-            f"{len(rows)} runs: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())) + ".",
-            "", f"Summary written by: `{command}` (the runs' own commands are in the session list below)", ""]
-    if repeats != spec.repeats:
-        out += [f"**Measured with {repeats} repeat(s) per cell instead of the spec's {spec.repeats}.** For "
-                f"{spec.repeats}: `fps-qp compare {_shown(spec.source)} --repeats {spec.repeats}` (resumes: "
-                "only the missing repeats run).", ""]
-    out += ["Each cell reads `median (" + ("25th-75th percentile" if spec.spread == "iqr" else "min-max")
-            + "), k/n`: over the k of n runs that reached the goal. `failure` where every run failed "
-            "(the reason codes in brackets: `budget` = out of time, iterations, or stalled). Time is the "
-            "wall time of the IK loop only (no start-up, no planning). Cells whose resolved configs are "
-            "equivalent share their runs.", ""]
-    if spec.notes:
-        out += [spec.notes.strip(), ""]
-    out += ["## Machine and versions", ""]
+def _machine_lines(sessions: Mapping[str, Any], used: list[str], rows: list[dict[str, Any]]) -> list[str]:
+    """The "Machine and versions" section: each session the rows come from."""
+    out = ["## Machine and versions", ""]
     for sid in used:
         s = sessions.get(sid, {})
         m = s.get("machine", {})
@@ -251,6 +283,36 @@ def render_summary(spec: CompareSpec, rows: list[dict[str, Any]], sessions: Mapp
     if len(sources) > 1:
         out.append(f"- **warning: these runs come from {len(sources)} different fps_qp source trees** "
                    "(fps_qp_source differs between sessions); re-run with --force to time one version.")
+    return out
+
+
+def render_summary(spec: CompareSpec, rows: list[dict[str, Any]], sessions: Mapping[str, Any],
+                   command: str, repeats: int) -> str:
+    """The text of ``summary.md``."""
+    add_q_deviation(rows, spec)
+    used = sorted({r["session"] for r in rows if r.get("session")})
+    out = [f"# {spec.name}", ""]
+    if spec.description:
+        out += [spec.description.strip(), ""]
+    statuses = Counter(r["status"] for r in rows)
+    out += [f"Spec `{spec.source.name}` on base config `{spec.base.name}`; {repeats} repeat(s) per cell; "
+            f"{len(rows)} runs: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
+            + f"; reached within joint limits {sum(within_limits(r) for r in rows)} (largest excess "
+            f"<= {LIMIT_TOLERANCE_RAD:g} rad = {np.degrees(LIMIT_TOLERANCE_RAD):.3g} deg)"
+            + ("; a limit excess counts as a failure (limit_excess_fails)" if spec.limit_excess_fails else "") + ".",
+            "", f"Summary written by: `{command}` (the runs' own commands are in the session list below)", ""]
+    if repeats != spec.repeats:
+        out += [f"**Measured with {repeats} repeat(s) per cell instead of the spec's {spec.repeats}.** For "
+                f"{spec.repeats}: `fps-qp compare {_shown(spec.source)} --repeats {spec.repeats}` (resumes: "
+                "only the missing repeats run).", ""]
+    out += ["Each cell reads `median (" + ("25th-75th percentile" if spec.spread == "iqr" else "min-max")
+            + "), k/n`: over the k of n runs that reached the goal. `failure` where every run failed "
+            "(the reason codes in brackets: `budget` = out of time, iterations, or stalled). Time is the "
+            "wall time of the IK loop only (no start-up, no planning). Cells whose resolved configs are "
+            "equivalent share their runs.", ""]
+    if spec.notes:
+        out += [spec.notes.strip(), ""]
+    out += _machine_lines(sessions, used, rows)
     out.append("")
     for table in spec.tables:
         for block in table_blocks(spec, table, rows):
@@ -264,9 +326,12 @@ def render_summary(spec: CompareSpec, rows: list[dict[str, Any]], sessions: Mapp
                 body = [[row_label(rk), *[format_cell(block.cells[(rk, ck)], metric, spec.spread)
                                           for ck in block.columns]] for rk in shown]
                 out += _markdown(header, body) + [""]
+            out += _reached_table(block) + [""]
             if table.baseline is not None:
-                metric = "wall_time_s" if "wall_time_s" in table.metrics else table.metrics[0]
-                out += _relative(block, table.baseline, metric) + [""]
+                # The loop's time, and the iterations (the deterministic measure) when shown.
+                relative = [m for m in ("wall_time_s", "iterations") if m in table.metrics] or [table.metrics[0]]
+                for metric in relative:
+                    out += _relative(block, table.baseline, metric) + [""]
     failures = [r for r in rows if r["status"] != "reached"]
     if failures:
         out += ["## Runs that did not reach the goal", ""]

@@ -34,7 +34,7 @@ from ..runner import run
 from .plan import RunTask
 
 __all__ = ["execute_task", "row_from_result", "killed_row", "error_row", "redirect_output", "RESULT_FIELDS",
-           "guard_run_process", "kill_group", "DEADLINE_GRACE_S"]
+           "guard_run_process", "arm_deadline", "kill_group", "DEADLINE_GRACE_S"]
 
 DEADLINE_GRACE_S = 2.0
 """A run's process ends itself this long after its deadline [s], should nobody kill it."""
@@ -126,7 +126,7 @@ def redirect_output(run_dir: Path) -> None:
     sys.stderr = open(2, "w", closefd=False, buffering=1)
 
 
-def guard_run_process(deadline_s: float, lifeline: Any = None) -> None:
+def guard_run_process(deadline_s: float | None, lifeline: Any = None) -> None:
     """Make this process (one run) unable to outlive its parent or its deadline.
 
     * Its own process group, so that the parent's kill at the deadline (:func:`kill_group`)
@@ -143,7 +143,8 @@ def guard_run_process(deadline_s: float, lifeline: Any = None) -> None:
       nobody left to enforce it. The parent kills at ``deadline_s``, so normally first.
 
     Args:
-        deadline_s: The run's deadline from now [s].
+        deadline_s: The run's deadline from now [s]; None for a process that runs several
+            runs one after the other, which arms each run's alarm itself (:func:`arm_deadline`).
         lifeline: A :class:`multiprocessing.connection.Connection`, or None.
     """
     try:
@@ -153,9 +154,17 @@ def guard_run_process(deadline_s: float, lifeline: Any = None) -> None:
     _die_with_parent()
     if lifeline is not None:
         threading.Thread(target=_watch_lifeline, args=(lifeline,), name="fps-qp lifeline", daemon=True).start()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGALRM, signal.SIG_DFL)
-        signal.setitimer(signal.ITIMER_REAL, max(deadline_s, 0.0) + DEADLINE_GRACE_S)
+    arm_deadline(deadline_s)
+
+
+def arm_deadline(deadline_s: float | None) -> None:
+    """``SIGALRM`` (default action: the process ends) at ``deadline_s + DEADLINE_GRACE_S``
+    from now; None disarms it (between two runs of a reused process)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    delay = 0.0 if deadline_s is None else max(deadline_s, 0.0) + DEADLINE_GRACE_S
+    signal.setitimer(signal.ITIMER_REAL, delay)
 
 
 def kill_group(pid: int) -> None:

@@ -3,6 +3,7 @@
 from .base import Bounds, Constraint, Limit, QpConstraints, active_constraints, gather_constraints
 from .dampers import ObstacleDamper
 from .joints import JointPositionLimit, JointVelocityLimit
+from .self_collision import SelfCollisionDamper
 
 __all__ = ["Bounds", "Constraint", "Limit", "QpConstraints", "active_constraints", "gather_constraints", "JointPositionLimit",
-           "JointVelocityLimit", "ObstacleDamper"]
+           "JointVelocityLimit", "ObstacleDamper", "SelfCollisionDamper"]

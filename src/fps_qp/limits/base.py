@@ -7,13 +7,15 @@ at this tick; inactive rows are left out. A method takes them as a list, as Pink
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 
-from ..tasks.base import Tick
+if TYPE_CHECKING:
+    from ..tasks.base import Tick
 
-__all__ = ["ACTIVE_RTOL", "Bounds", "Constraint", "Limit", "QpConstraints", "active_constraints", "gather_constraints"]
+__all__ = ["ACTIVE_RTOL", "Bounds", "Constraint", "Limit", "NonFiniteConstraints", "QpConstraints",
+           "active_constraints", "gather_constraints"]
 
 
 class Bounds(NamedTuple):
@@ -105,7 +107,27 @@ def gather_constraints(limits: Sequence[Limit], tick: Tick) -> QpConstraints:
     else:
         G = np.vstack([b.G for b in blocks])
         h = np.concatenate([b.h for b in blocks])
+    if (lb is not None and (np.isnan(lb).any() or np.isnan(ub).any())) or \
+            (G is not None and (not np.isfinite(G.sum()) or np.isnan(h.sum()))):
+        _raise_non_finite(limits, boxes, blocks, owners)
     return QpConstraints(lb, ub, G, h, boxes, owners)
+
+
+class NonFiniteConstraints(ArithmeticError):
+    """A limit returned a NaN bound or a non-finite row (the Controller's ``non_finite``)."""
+
+
+def _raise_non_finite(limits, boxes, blocks, owners) -> None:
+    """:class:`NonFiniteConstraints` naming the first limit whose box is NaN or whose rows are not
+    finite: a QP backend would drop such a constraint silently (daqp does)."""
+    bad = [k for k, box in boxes if np.isnan(box.lb).any() or np.isnan(box.ub).any()]
+    start = 0
+    for rows in blocks:
+        if np.isnan(rows.h.sum()) or not np.isfinite(rows.G).all():
+            bad.append(owners[start])
+        start += rows.G.shape[0]
+    culprit = limits[min(bad)] if bad else None
+    raise NonFiniteConstraints(f"the hard constraints of {getattr(culprit, 'name', 'a limit')} are not finite")
 
 
 def _fold(lb: np.ndarray, ub: np.ndarray, box: Bounds) -> tuple[np.ndarray, np.ndarray]:

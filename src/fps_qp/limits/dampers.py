@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-from ..tasks.base import Tick
+from typing import TYPE_CHECKING
+
 from .base import Constraint, Limit
+
+if TYPE_CHECKING:
+    from ..tasks.base import Tick
 
 __all__ = ["DAMPER_FORMS", "ObstacleDamper"]
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from ..tasks.base import Tick
 from .base import Bounds, Limit
+
+if TYPE_CHECKING:
+    from ..tasks.base import Tick
 
 __all__ = ["JointPositionLimit", "JointVelocityLimit"]
 

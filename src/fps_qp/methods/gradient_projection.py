@@ -115,7 +115,11 @@ class ClosedLoopInverseKinematics(GradientProjection):
     Args:
         potential, alpha, damping: As :class:`GradientProjection`.
         kp: ``K_P`` [1/s].
-        max_tip_speed: Clip of the commanded velocity [m/s].
+        max_tip_speed: Clip of the commanded linear velocity [m/s].
+
+    With ``gradient.kp`` equal to ``controller.gain`` and ``controller.path_speed: 0`` (no
+    feed-forward), ``v`` is the common commanded velocity and CLIK steps exactly as GGPM:
+    how the paper's reproduction compares the four methods on one step rule.
     """
 
     name = "clik"
@@ -131,6 +135,9 @@ class ClosedLoopInverseKinematics(GradientProjection):
         return cls(potential, alpha, damping, config.gradient.kp, config.controller.max_tip_speed)
 
     def primary_velocity(self, task: EndEffectorTask, tick: Tick) -> np.ndarray:
+        """``v = xdot_d + K_P e``, clipped as the common rule clips (its linear part to
+        ``max_tip_speed`` [m/s]; a pose's angular part to the task space's
+        ``max_angular_speed`` [rad/s], separately): one norm over m/s and rad/s would let a
+        turn slow the tip."""
         v = task.feedforward + self.kp * task.error(tick.state)
-        speed = float(np.linalg.norm(v))
-        return v if speed <= self.max_tip_speed else v * (self.max_tip_speed / speed)
+        return task.space.commanded(v, 1.0, self.max_tip_speed)

@@ -1,4 +1,9 @@
-"""QP backends through qpsolvers, with per-backend settings profiles from ``solvers/``."""
+"""QP backends through qpsolvers, with per-backend settings profiles from ``solvers/``.
+
+qpsolvers (and through it scipy.sparse and every backend) is imported by the functions that
+use it, not with this module: the config schema reads :data:`CLOSED_FORM` from here, and
+``import fps_qp`` must not load a QP backend.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +11,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import qpsolvers
-import scipy.sparse
-import yaml
 
 from ..errors import ConfigError, NoSolutionFound
 
@@ -20,6 +22,8 @@ _PROFILES = Path(__file__).resolve().parent.parent / "data" / "solvers"
 
 def available_solvers() -> list[str]:
     """The qpsolvers backends installed here, sorted."""
+    import qpsolvers
+
     return sorted(qpsolvers.available_solvers)
 
 
@@ -59,6 +63,8 @@ def load_profile(name: str) -> SolverProfile:
     path = _PROFILES / f"{name}.yaml"
     if not path.is_file():
         return SolverProfile(name)
+    import yaml
+
     data = yaml.safe_load(path.read_text()) or {}
     warm = data.get("warm", False)
     if not isinstance(warm, bool):
@@ -81,6 +87,9 @@ def solve_qp(profile: SolverProfile, H: np.ndarray, c: np.ndarray,
     Raises:
         NoSolutionFound: The backend raised or returned no solution.
     """
+    import qpsolvers
+    import scipy.sparse
+
     if G is not None and G.shape[0] == 0:
         G = h = None
     if profile.name not in qpsolvers.dense_solvers:

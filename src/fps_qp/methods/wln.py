@@ -116,6 +116,6 @@ class WeightedLeastNorm(Method):
         # hard bound slip: the box is exact, so project a valid solution onto it (a
         # non-finite or misshapen one is left for the controller to report).
         lb, ub = cons.lb, cons.ub
-        if lb is None or qdot.shape != lb.shape or not np.all(np.isfinite(qdot)):
+        if lb is None or qdot.shape != lb.shape or not np.isfinite(qdot).all():
             return qdot
         return np.minimum(np.maximum(qdot, lb), ub)

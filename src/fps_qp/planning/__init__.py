@@ -12,8 +12,12 @@ Modules: :mod:`~fps_qp.planning.settings` (the parameters), :mod:`~fps_qp.planni
 (the grid and its neighbours), :mod:`~fps_qp.planning.field` (Eq. 1-5),
 :mod:`~fps_qp.planning.budget` (the deadline planning runs under),
 :mod:`~fps_qp.planning.descent` (Alg. 2), :mod:`~fps_qp.planning.astar` (the complete
-planner), :mod:`~fps_qp.planning.path` (the taut-path step, resampling) and
-:mod:`~fps_qp.planning.planner` (the entry points, the endpoint checks).
+planner), :mod:`~fps_qp.planning.path` (the taut-path step, resampling),
+:mod:`~fps_qp.planning.planner` (the entry points, the endpoint checks) and
+:mod:`~fps_qp.planning.carried` (a pose path checked for the volume the hand carries, and
+planned again with more clearance where it does not fit). Every obstacle shape of
+:mod:`fps_qp.scene` is measured by its own distance function (the paper's spheres and
+vertical cylinders by their centre or axis, the others by :mod:`fps_qp.shapes`).
 """
 
 from __future__ import annotations

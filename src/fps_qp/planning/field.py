@@ -28,6 +28,7 @@ __all__ = [
     "point_distance",
     "potential_field",
     "repulsive_field",
+    "surface_distance",
 ]
 
 
@@ -61,6 +62,30 @@ def _obstacle_distance(grid: Grid, obstacle: Obstacle) -> np.ndarray:
     return point_distance(grid, obstacle.center[:obstacle_axes(obstacle, grid.ndim)])
 
 
+def surface_distance(grid: Grid, obstacle: Obstacle) -> np.ndarray:
+    """Distance [m] of every cell centre from an obstacle's surface (negative inside),
+    broadcastable to ``grid.shape``: a sphere's or a vertical cylinder's from its centre or
+    axis, any other shape's from its own distance function
+    (:func:`fps_qp.shapes.signed_distance`, on a 3-D grid only)."""
+    if not obstacle.is_exact:
+        return _obstacle_distance(grid, obstacle) - obstacle.radius
+    if grid.ndim != 3:
+        raise ValueError(f"a {obstacle.shape} obstacle needs a 3-D planner grid, got {grid.ndim} axes")
+    for cached_grid, cached_obstacle, distance in _SURFACE_CACHE:   # one plan asks 3-4 times
+        if cached_grid is grid and cached_obstacle is obstacle:
+            return distance
+    cells = np.stack(np.meshgrid(*grid.axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    distance = obstacle.clearance(cells).reshape(grid.shape)
+    distance.setflags(write=False)
+    _SURFACE_CACHE.insert(0, (grid, obstacle, distance))
+    del _SURFACE_CACHE[8:]
+    return distance
+
+
+#: The last few ``(grid, obstacle, surface distance)`` of the exact shapes, matched by identity.
+_SURFACE_CACHE: list[tuple[Grid, Obstacle, np.ndarray]] = []
+
+
 def attractive_field(grid: Grid, goal: np.ndarray, xi: float) -> np.ndarray:
     """Conic attractive field, Eq. (1) with ``k = 1``: ``U_att = 0.5 * xi * ||s_goal - s||``.
 
@@ -87,7 +112,7 @@ def clearance_field(grid: Grid, obstacles: Sequence[Obstacle]) -> np.ndarray:
     """
     clearance = np.full(grid.shape, np.inf)
     for obstacle in obstacles:
-        np.minimum(clearance, _obstacle_distance(grid, obstacle) - obstacle.radius, out=clearance)
+        np.minimum(clearance, surface_distance(grid, obstacle), out=clearance)
     return clearance
 
 
@@ -113,8 +138,7 @@ def repulsive_field(grid: Grid, obstacles: Sequence[Obstacle], eta: float, d0: f
     Raises:
         PlanningTimeout: ``deadline`` passed.
     """
-    distances = (_obstacle_distance(grid, o) - o.radius
-                 for o in each_before(obstacles, deadline, "the repulsive field (Eq. 3)"))
+    distances = (surface_distance(grid, o) for o in each_before(obstacles, deadline, "the repulsive field (Eq. 3)"))
     return _repulsive_sum(distances, grid.shape, eta, d0)
 
 
@@ -192,6 +216,11 @@ def blocked_mask(
     half_chord2 = 0.25 * grid.ndim * grid.resolution**2
     blocked = np.zeros(grid.shape, dtype=bool)
     for obstacle in each_before(obstacles, deadline, "the blocked cells"):
+        if obstacle.is_exact:
+            # Any shape: a chord whose ends lie sqrt(c^2 + L^2/4) from the nearest surface point
+            # keeps c from it (Stewart's theorem on the triangle of the chord and that point).
+            blocked |= surface_distance(grid, obstacle) < math.sqrt(clearance**2 + half_chord2)
+            continue
         keep_out = math.sqrt((obstacle.radius + clearance) ** 2 + half_chord2)
         blocked |= _obstacle_distance(grid, obstacle) < keep_out
     if min_reach > 0 or max_reach is not None:

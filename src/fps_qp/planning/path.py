@@ -13,6 +13,7 @@ import numpy as np
 from fps_qp.planning.budget import Deadline, check_deadline
 from fps_qp.planning.field import obstacle_axes
 from fps_qp.scene import Obstacle
+from fps_qp.shapes import segment_clearance
 
 __all__ = ["path_length", "pull_taut", "resample_path", "simplify_collinear"]
 
@@ -118,11 +119,14 @@ def pull_taut(
     path = _as_path(path)
     ndim = path.shape[1]
     base = np.zeros(ndim) if base is None else np.asarray(base, dtype=float).reshape(ndim)
-    groups = _obstacle_groups(obstacles, ndim)
+    exact = [o for o in obstacles if o.is_exact]
+    groups = _obstacle_groups([o for o in obstacles if not o.is_exact], ndim)
     point_clearance = np.full(path.shape[0], np.inf)
     for k, centers, radii in groups:
         distance = np.linalg.norm(path[:, None, :k] - centers[None, :, :], axis=2) - radii[None, :]
         point_clearance = np.minimum(point_clearance, distance.min(axis=1))
+    for obstacle in exact:
+        point_clearance = np.minimum(point_clearance, obstacle.clearance(path))
     last = path.shape[0] - 1
     kept = [0]
     i = 0
@@ -137,6 +141,8 @@ def pull_taut(
         for k, centers, radii in groups:
             clearance = _segment_clearance(path[i, :k], ends[:, :k], centers, radii).min(axis=1)
             free &= clearance >= required - 1e-12
+        for obstacle in exact:
+            free &= segment_clearance(obstacle, path[i], ends) >= required - 1e-12
         if min_reach > 0:
             free &= _segment_clearance(path[i], ends, base[None, :], np.zeros(1))[:, 0] >= min_reach
         free[0] = True  # consecutive waypoints are always joined: the grid path itself is free

@@ -209,6 +209,8 @@ def _as_query(start: np.ndarray, goal: np.ndarray, base: np.ndarray | None
 
 def _clearance(point: np.ndarray, obstacle: Obstacle) -> float:
     """Distance [m] of ``point`` from an obstacle's surface, in the obstacle's axes."""
+    if obstacle.is_exact:
+        return float(obstacle.clearance(point[None, :])[0])
     k = obstacle_axes(obstacle, point.size)
     return float(np.linalg.norm(point[:k] - obstacle.center[:k])) - obstacle.radius
 
@@ -239,6 +241,8 @@ def _passable_cells(
 
 
 def _obstacle_text(k: int, obstacle: Obstacle) -> str:
+    if obstacle.is_exact:
+        return f"obstacle {k} ({obstacle.shape} at {format_point(obstacle.center)})"
     kind = "sphere" if obstacle.is_sphere else "vertical cylinder with axis at"
     return f"obstacle {k} ({kind} {format_point(obstacle.center)}, radius {obstacle.radius:.4f} m)"
 

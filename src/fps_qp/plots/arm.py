@@ -217,7 +217,11 @@ def _bounds(arm: ArmDrawing) -> tuple[np.ndarray, np.ndarray]:
     extra += [p[None] for p in (arm.goal, arm.base) if p is not None]
     for pts in extra:
         lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
-    for _, c, r in arm.obstacles:
+    for shape, c, r in arm.obstacles:
+        if shape in ("solid", "plane"):   # triangles; a half-space is unbounded: it does not size the view
+            if shape == "solid":
+                lo, hi = np.minimum(lo, c.reshape(-1, 3).min(axis=0)), np.maximum(hi, c.reshape(-1, 3).max(axis=0))
+            continue
         k = c.size   # a cylinder (centre x, y) bounds x and y only
         lo[:k], hi[:k] = np.minimum(lo[:k], c - r), np.maximum(hi[:k], c + r)
     margin = 0.06 * float((hi - lo).max()) + 1e-3

@@ -18,7 +18,9 @@ from .style import snapshot_picks
 
 __all__ = ["ArmDrawing", "ObstacleShape", "arm_drawing", "as_points", "as_vector", "check_obstacles"]
 
-#: ``(shape, centre, radius)``: ``"sphere"`` (centre x, y, z) or ``"cylinder"`` (axis x, y) [m].
+#: ``(shape, centre, radius)``: ``"sphere"`` (centre x, y, z) or ``"cylinder"`` (axis x, y) [m];
+#: the other shapes (:mod:`fps_qp.shapes`) as ``("solid", triangles (f, 3, 3), 0)``, or
+#: ``("plane", ...)`` for a half-space.
 ObstacleShape = tuple[str, np.ndarray, float]
 
 
@@ -108,6 +110,11 @@ def check_obstacles(obstacles: Any) -> list[ObstacleShape]:
     obstacles = getattr(obstacles, "obstacles", obstacles)   # a Scene
     out = []
     for k, o in enumerate(obstacles):
+        if getattr(o, "is_exact", False):      # a box, capsule, finite cylinder, half-space, mesh
+            from ..shapes import surface_triangles
+
+            out.append(("plane" if o.shape == "halfspace" else "solid", surface_triangles(o), 0.0))
+            continue
         shape = getattr(o, "shape", None)
         center = np.asarray(getattr(o, "center", np.nan), dtype=float).reshape(-1)
         radius = float(getattr(o, "radius", np.nan))

@@ -32,9 +32,10 @@ __all__ = ["PlaneView", "SpaceView", "draw_arm_scene", "draw_obstacles", "draw_s
            "snapshot_colors", "OBSTACLE_LABELS", "PLANAR_OBSTACLE_LABELS"]
 
 #: Legend entries of the obstacle shapes in 3-D, and in a planar figure (where a cylinder is a disc).
-OBSTACLE_LABELS = {"sphere": "sphere", "cylinder": "vertical cylinder (infinite; drawn floor to top)"}
+OBSTACLE_LABELS = {"sphere": "sphere", "cylinder": "vertical cylinder (infinite; drawn floor to top)",
+                   "solid": "box, capsule, cylinder or mesh", "plane": "half-space (floor, wall)"}
 PLANAR_OBSTACLE_LABELS = {"sphere": "sphere", "cylinder": "obstacle"}
-_COLORS = {"sphere": SPHERE_COLOR, "cylinder": CYLINDER_COLOR}
+_COLORS = {"sphere": SPHERE_COLOR, "cylinder": CYLINDER_COLOR, "solid": "#b08d6a", "plane": "#c9c3b8"}
 _CIRCLE = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 40, endpoint=False)),
                            np.sin(np.linspace(0, 2 * np.pi, 40, endpoint=False))])
 Legend = dict[str, Any]
@@ -68,8 +69,17 @@ class PlaneView:
         return obstacles
 
     def obstacle(self, shape: str, center: np.ndarray, radius: float, influence: float):
-        """A disc (or a cylinder's band in a side view), with its influence distance dotted."""
-        from matplotlib.patches import Circle, Rectangle
+        """A disc (or a cylinder's band in a side view), with its influence distance dotted;
+        the other shapes' outline (their triangles' projected hull), without it."""
+        from matplotlib.patches import Circle, Polygon, Rectangle
+
+        if shape in ("solid", "plane"):
+            outline = _hull(center.reshape(-1, 3)[:, list(self.plane)] * 1000)
+            patch = Polygon(outline, closed=True, facecolor=_COLORS[shape], alpha=0.55 if shape == "solid" else 0.3,
+                            edgecolor="black", lw=0.7, zorder=1.5)
+            patch.set_gid(f"obstacle-{shape}")
+            self.ax.add_patch(patch)
+            return patch
 
         i, j = self.plane
         c, r, d0 = center * 1000, radius * 1000, influence * 1000
@@ -126,12 +136,26 @@ class SpaceView:
         """Farthest first: with ``computed_zorder`` off, matplotlib paints in this order."""
         def depth(item: ObstacleShape) -> float:
             shape, c, _ = item
+            if shape == "plane":
+                return -math.inf       # a floor or a wall behind everything
+            if shape == "solid":
+                return float(c.reshape(-1, 3).mean(axis=0) @ self.toward_camera)
             centre = c if shape == "sphere" else np.array([c[0], c[1], 0.5 * (self.lo[2] + self.hi[2])])
             return float(centre @ self.toward_camera)
         return sorted(obstacles, key=depth)
 
     def obstacle(self, shape: str, center: np.ndarray, radius: float, influence: float):
-        """A translucent sphere with its outline on the floor, or a cylinder floor to top."""
+        """A translucent sphere with its outline on the floor, or a cylinder floor to top; the
+        other shapes as their translucent triangles (a half-space: its plane inside the box)."""
+        if shape in ("solid", "plane"):
+            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+            faces = center if shape == "solid" else _plane_in_box(center, self.lo, self.hi)
+            surface = Poly3DCollection(faces * 1000, facecolor=_COLORS[shape], alpha=0.3 if shape == "solid" else 0.22,
+                                       edgecolor=(0.3, 0.3, 0.3, 0.25), lw=0.3, zorder=1)
+            surface.set_gid(f"obstacle-{shape}")
+            self.ax.add_collection3d(surface)
+            return surface
         c, r = center * 1000, radius * 1000
         z_floor, z_top = self.lo[2] * 1000, self.hi[2] * 1000
         theta = np.linspace(0, 2 * np.pi, 36)
@@ -165,6 +189,29 @@ class SpaceView:
 
 
 View = PlaneView | SpaceView
+
+
+def _plane_in_box(triangles: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The polygon (1, k, 3) [m] where the plane of ``triangles`` cuts the box ``lo``-``hi``
+    (its edges' crossings, in order around their centre); empty when it misses the box."""
+    a, b, c = triangles[0]
+    normal = np.cross(b - a, c - a)
+    normal /= np.linalg.norm(normal)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    side = (corners - a) @ normal
+    points = [corners[i] + side[i] / (side[i] - side[j]) * (corners[j] - corners[i])
+              for i in range(8) for j in range(i + 1, 8)
+              if np.count_nonzero(corners[i] != corners[j]) == 1 and side[i] * side[j] < 0]
+    points += [corners[i] for i in range(8) if side[i] == 0]
+    if len(points) < 3:
+        return np.zeros((0, 3, 3))
+    points = np.array(points)
+    middle = points.mean(axis=0)
+    u = points[0] - middle
+    u /= max(np.linalg.norm(u), 1e-300)
+    v = np.cross(normal, u)
+    order = np.argsort(np.arctan2((points - middle) @ v, (points - middle) @ u))
+    return points[order][None]
 
 
 def snapshot_colors(arm: ArmDrawing) -> list:

@@ -9,12 +9,13 @@ Each built-in task writes its term once, as a compiled kernel that adds it in pl
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..geometry import ObstaclePairs
-from ..robot import KinematicState
+if TYPE_CHECKING:   # types only: the limits and the scheduler import this module, light
+    from ..geometry import ObstaclePairs
+    from ..robot import KinematicState
 
 __all__ = ["Objective", "Task", "Tick", "assemble_objective"]
 
@@ -115,5 +116,8 @@ def assemble_objective(tasks: list[Task], tick: Tick) -> Objective:
     H = np.zeros((n, n))
     c = np.zeros(n)
     for task in tasks:
-        task.add_qp_objective(tick, H, c)
+        if task._uses_kernel:   # straight to the kernel: what add_qp_objective does, one call less
+            task._add_terms(tick, H, c)
+        else:
+            task.add_qp_objective(tick, H, c)
     return Objective(H, c)

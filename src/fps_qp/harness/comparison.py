@@ -38,7 +38,7 @@ from .plan import Cell, RunTask, build_cells, control_cell, control_sources, tas
 from .records import (COMPLETE, load_sessions, write_text_atomically, read_row_json, read_runs_csv, run_columns, save_sessions,
                       write_row_json, write_runs_csv)
 from .spec import CompareSpec
-from .summary import render_summary
+from .summary import fail_limit_excess, render_summary, undo_limit_failure
 
 __all__ = ["compare", "CompareOutcome", "make_executor", "LOCK_NAME"]
 
@@ -116,6 +116,7 @@ def _existing(out_dir: Path, force: bool) -> dict[tuple[str, int], dict[str, Any
     if csv_path.is_file():
         try:
             for row in read_runs_csv(csv_path):
+                row = undo_limit_failure(row)   # the run's own outcome, not this spec's scoring
                 if row.get("run_key") and row.get("status") in COMPLETE:
                     found[(row["run_key"], int(row["repeat"]))] = row
         except (OSError, ValueError, KeyError):
@@ -320,6 +321,8 @@ def _write_outputs(spec: CompareSpec, out: Path, rows: list[dict[str, Any]], ses
                    repeats: int, charts: bool) -> tuple[list[dict[str, Any]], Path, list[Path]]:
     """Write ``runs.csv``, ``summary.md`` and the charts; return the rows as ``runs.csv`` reads back."""
     columns = run_columns([a.name for a in spec.axes])
+    if spec.limit_excess_fails:
+        rows = [fail_limit_excess(r) for r in rows]
     write_runs_csv(out / "runs.csv", columns, rows)
     rows = read_runs_csv(out / "runs.csv")   # the summary is computed from what runs.csv says
     summary = out / "summary.md"
