@@ -27,6 +27,21 @@ def test_scene_reaches_collision_free(tmp_path, name):
     assert check.self.min() > 0, check.worst_self
 
 
+@pytest.mark.parametrize("name, overrides", [
+    # The Panda's 6 cm capsules do not enclose its link 5 and hand meshes (the mesh check
+    # finds them 10.6 mm into sphere 1 on the capsule model): its exact geometry is used.
+    ("panda_spheres", ["controller.task=pose", "robot.collision=urdf"]),
+    ("ur5_shelf", ["controller.task=pose"]),
+])
+def test_the_3d_experiments_with_a_pose_task_reach_collision_free(tmp_path, name, overrides):
+    config = fps_qp.load_config(EXPERIMENTS / f"{name}.yaml", overrides)
+    result = fps_qp.run(config, out_dir=tmp_path)
+    assert result.status == "reached", result.reason
+    check = check_run(config, tmp_path)
+    assert check.obstacle.min() > 0, check.worst_obstacle
+    assert check.self.min() > 0, check.worst_self
+
+
 def test_ur5_pose_goal_turns_at_least_45_degrees():
     config = fps_qp.load_config(EXPERIMENTS / "ur5_shelf_pose.yaml")
     controller = build_controller(config)
