@@ -3,7 +3,6 @@ and still kills a run at its deadline, replacing its process; reuse changes no r
 
 from __future__ import annotations
 
-import multiprocessing.forkserver
 import os
 import sys
 from pathlib import Path
@@ -14,7 +13,7 @@ from fps_qp.config import config_to_dict, load_config
 from fps_qp.harness.executors import LocalExecutor
 from fps_qp.harness.plan import RunTask
 
-from ..reliability.helpers import SPINNING_BASE
+from ..reliability.helpers import SPINNING_BASE, forkserver_children
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
@@ -26,20 +25,6 @@ def _task(tmp_path: Path, name: str, tolerance: str, deadline_s: float) -> RunTa
                    deadline_s=deadline_s)
 
 
-def _forkserver_children() -> list[int]:
-    server = multiprocessing.forkserver._forkserver._forkserver_pid
-    if server is None:
-        return []
-    found = []
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            text = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        fields = text[text.rindex(")") + 2:].split()
-        if int(fields[1]) == server and fields[0] != "Z":
-            found.append(int(entry))
-    return found
 
 
 def test_a_reused_process_gives_the_same_rows_and_a_killed_one_is_replaced(tmp_path: Path) -> None:
@@ -53,7 +38,7 @@ def test_a_reused_process_gives_the_same_rows_and_a_killed_one_is_replaced(tmp_p
         for field in ("iterations", "q_final_rad", "final_error_m", "min_clearance_m", "waypoints_reached"):
             assert rows[task.key][field] == rows["quick0"][field], field
         assert (Path(task.run_dir) / "log.txt").exists()   # each run's output in its own log
-    assert not _forkserver_children()   # the pool's processes end with run()
+    assert not forkserver_children()   # the pool's processes end with run()
 
 
 def test_what_a_run_changes_of_its_process_is_restored_for_the_next(tmp_path, monkeypatch) -> None:

@@ -8,6 +8,7 @@ import csv
 import io
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -129,3 +130,25 @@ controller:
 planner:
   resolution: 0.004
 """
+
+
+def children_of(pid: int) -> list[int]:
+    """The live child processes of ``pid`` (Linux: read from /proc)."""
+    found = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            text = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        fields = text[text.rindex(")") + 2:].split()
+        if int(fields[1]) == pid and fields[0] not in ("Z", "X"):
+            found.append(int(entry))
+    return found
+
+
+def forkserver_children() -> list[int]:
+    """The live children of this process's multiprocessing forkserver, if it has one."""
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    return [] if server is None else children_of(server)

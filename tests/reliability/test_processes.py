@@ -25,7 +25,7 @@ from fps_qp.harness.executors import LocalExecutor, run_in_subprocess
 from fps_qp.harness.plan import RunTask
 from fps_qp.harness.worker import kill_group
 
-from .helpers import SPINNING_BASE, cli
+from .helpers import SPINNING_BASE, children_of, cli, forkserver_children
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
@@ -199,8 +199,8 @@ def test_runs_are_killed_at_their_deadline(tmp_path: Path) -> None:
     for row in rows + dask_rows:
         assert (row["status"], row["reason_code"]) == ("failed", "budget") and "killed after" in row["reason"]
     assert len(rows) == len(dask_rows) == 1 and local_s < 5.0 and dask_s < 6.0
-    assert not _children_of_forkserver()
-    assert not [pid for pid in _children(os.getpid()) if "-m fps_qp.harness.worker" in _cmdline(pid)]
+    assert not forkserver_children()
+    assert not [pid for pid in children_of(os.getpid()) if "-m fps_qp.harness.worker" in _cmdline(pid)]
 
 
 def test_kill_group_takes_what_a_run_started() -> None:
@@ -217,17 +217,6 @@ def _write_base(directory: Path, tolerance: str) -> Path:
     return path
 
 
-def _children(pid: int) -> list[int]:
-    found = []
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            text = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        fields = text[text.rindex(")") + 2:].split()
-        if int(fields[1]) == pid and fields[0] not in ("Z", "X"):
-            found.append(int(entry))
-    return found
 
 
 def _cmdline(pid: int) -> str:
@@ -237,7 +226,3 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
-def _children_of_forkserver() -> list[int]:
-    from multiprocessing import forkserver
-    server = getattr(forkserver._forkserver, "_forkserver_pid", None)
-    return [] if server is None else _children(server)
