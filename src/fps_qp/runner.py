@@ -132,11 +132,21 @@ def _check_grid_size(planner, start: np.ndarray, goal: np.ndarray, base: np.ndar
         raise ConfigError("planner.workspace", str(err), file) from err
     if cells > MAX_GRID_CELLS:
         key = "planner.resolution" if planner.workspace is None else "planner.workspace"
-        typical = " (0.01 m is typical in 3-D)" if start.size == 3 else ""
         where = "the default workspace" if planner.workspace is None else f"{list(planner.workspace)} m"
+        fits = _fitting_resolution(planner, start, goal, base, cells)
         raise ConfigError(key, f"the planner grid would have {cells:.3g} cells (resolution {planner.resolution:g} m "
                           f"over {where}); at most {MAX_GRID_CELLS:,} are allowed: coarsen planner.resolution"
-                          f"{typical} or shrink planner.workspace", file)
+                          f" (to {fits:g} m or more here) or shrink planner.workspace", file)
+
+
+def _fitting_resolution(planner, start: np.ndarray, goal: np.ndarray, base: np.ndarray, cells: float) -> float:
+    """The finest resolution, in whole millimetres, whose grid fits :data:`MAX_GRID_CELLS`
+    (the cell count falls as the resolution to the power of the grid's dimension)."""
+    millimetres = math.ceil(1000 * planner.resolution * (cells / MAX_GRID_CELLS) ** (1 / start.size))
+    while grid_cell_count(dataclasses.replace(planner, resolution=millimetres / 1000), start, goal, base) \
+            > MAX_GRID_CELLS:
+        millimetres += 1
+    return millimetres / 1000
 
 
 def _geometry_failure(controller: Controller, q0: np.ndarray) -> tuple[str, str] | None:

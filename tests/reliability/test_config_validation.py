@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 
@@ -272,6 +273,11 @@ def test_a_planner_grid_too_large_to_build_exits_2(tmp_path) -> None:
         code, out, err = cli(["run", str(CS2), "--out", str(tmp_path / "never"), "--quiet", "--set", item])
         assert_one_line_error(code, err, f"{key}: the planner grid would have", f"{MAX_GRID_CELLS:,}")
         assert not (tmp_path / "never").exists()
+        # the resolution the message suggests does fit
+        fits = re.search(r"coarsen planner.resolution \(to ([0-9.e-]+) m or more here\)", err).group(1)
+        code, out, err = cli(["run", str(CS2), "--out", str(tmp_path / "fits"), "--quiet", "--set", item,
+                              "--set", f"planner.resolution={fits}", "--set", "controller.max_iterations=1"])
+        assert "the planner grid would have" not in err, err
 
 
 def test_config_replace_validates_again() -> None:
