@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from following import follow_path
 from problems import Problem
 
 HERE = Path(__file__).resolve().parent
@@ -219,21 +220,8 @@ def follow(peer, prob: Problem, cap: int):
     ``(seconds, iterations, reached, trajectory, cpu seconds)``."""
     if hasattr(peer, "follow"):
         return peer.follow()
-    tol = prob.c.tolerance
-    q, iterations, reached, trajectory = np.array(prob.q0), 0, 0, [np.array(prob.q0)]
-    t0, c0 = time.perf_counter(), time.process_time()
-    for waypoint in prob.path:
-        on = 0
-        while iterations < cap and on < cap // 4:
-            q_next, error = peer.step(q, waypoint, tol)
-            if error <= tol:
-                break
-            q, iterations, on = q_next, iterations + 1, on + 1
-            trajectory.append(q)
-        else:
-            break
-        reached += 1
-    return time.perf_counter() - t0, iterations, reached, np.array(trajectory), time.process_time() - c0
+    seconds, cpu, iterations, reached, trajectory = follow_path(peer.step, prob.q0, prob.path, prob.c.tolerance, cap)
+    return seconds, iterations, reached, trajectory, cpu
 
 
 # -- PlaCo, in its own process ------------------------------------------------------------------

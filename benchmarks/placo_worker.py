@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import placo
+from following import follow_path
 
 
 class PlacoPeer:
@@ -109,22 +110,9 @@ def time_steps(peer: PlacoPeer, qs: np.ndarray, targets: np.ndarray) -> list[flo
 
 
 def follow(peer: PlacoPeer, q0: np.ndarray, path: np.ndarray, tolerance: float, cap: int) -> dict:
-    q, iterations, reached, trajectory = np.array(q0), 0, 0, [np.array(q0)]
-    t0, c0 = time.perf_counter(), time.process_time()
-    for waypoint in path:
-        on = 0
-        while iterations < cap and on < cap // 4:
-            q_next, error = peer.step(q, waypoint, tolerance)
-            if error <= tolerance:
-                break
-            q, iterations, on = q_next, iterations + 1, on + 1
-            trajectory.append(q)
-        else:
-            break
-        reached += 1
-    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    seconds, cpu, iterations, reached, trajectory = follow_path(peer.step, q0, path, tolerance, cap)
     return {"seconds": seconds, "cpu_seconds": cpu, "iterations": iterations, "reached": reached,
-            "trajectory": np.array(trajectory).tolist()}
+            "trajectory": trajectory.tolist()}
 
 
 def main() -> int:
