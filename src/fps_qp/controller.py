@@ -46,7 +46,7 @@ if TYPE_CHECKING:
 __all__ = ["Controller", "Evaluation", "Step"]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)   # not frozen: built every tick
 class Evaluation:
     """Kinematics and link-obstacle pairs of one configuration (what a tick reads)."""
 
@@ -78,8 +78,8 @@ class Step:
         moved: Whether ``q_next`` is a new configuration (a collision fault still moved).
     """
 
-    __slots__ = ("qdot", "q_next", "error_m", "orientation_error_rad", "distance", "min_clearance_m", "reached",
-                 "fault", "moved", "_next", "_active")
+    __slots__ = ("qdot", "q_next", "distance", "min_clearance_m", "reached",
+                 "fault", "moved", "_next", "_active", "_error", "_pose")
 
     def __init__(self, qdot: np.ndarray, q_next: np.ndarray, error: np.ndarray, distance: float,
                  next_evaluation: Evaluation, reached: bool = False, fault: tuple[str, str] | None = None,
@@ -87,9 +87,8 @@ class Step:
                  pose: bool = False) -> None:
         self.qdot = qdot
         self.q_next = q_next
-        position = error[:3] if pose else error
-        self.error_m = math.sqrt(float(position.dot(position)))
-        self.orientation_error_rad = math.sqrt(float(error[3:].dot(error[3:]))) if pose else None
+        self._error = error
+        self._pose = pose
         self.distance = distance
         self._next = next_evaluation
         self.min_clearance_m = next_evaluation.min_clearance_m
@@ -97,6 +96,15 @@ class Step:
         self.fault = fault
         self.moved = moved
         self._active = active
+
+    @property
+    def error_m(self) -> float:
+        position = self._error[:3] if self._pose else self._error
+        return math.sqrt(float(position.dot(position)))
+
+    @property
+    def orientation_error_rad(self) -> float | None:
+        return math.sqrt(float(self._error[3:].dot(self._error[3:]))) if self._pose else None
 
     @property
     def next_state(self) -> KinematicState:
@@ -157,6 +165,8 @@ class Controller:
         self.tolerance = float(tolerance)
         self.self_collision = bool(self_collision)
         self.obstacle_pairs = obstacle_pairs or capsule_pairs(robot, scene)
+        self._q_shape = (robot.n,)
+        self._last_distance: tuple[np.ndarray, float, float] | None = None
         self.ticks = 0                 # solves so far
         self.targets_reached = 0
         self._reached = False
@@ -221,6 +231,8 @@ class Controller:
         self.method.on_new_target()
 
     def _checked_q(self, q) -> np.ndarray:
+        if type(q) is np.ndarray and q.dtype == _FLOAT and q.shape == self._q_shape:
+            return q            # already what asarray(...).reshape(-1) would give
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.size != self.robot.n:
             raise ValueError(f"q: needs {self.robot.n} joint values ({', '.join(self.joint_names)}), got {q.size}")
@@ -234,7 +246,7 @@ class Controller:
                 non-finite ``q`` is a ``non_finite`` fault, as a measurement can be).
         """
         q = self._checked_q(q)
-        if not isinstance(dt, (int, float, np.floating, np.integer)) or not 0.0 < float(dt) < math.inf:
+        if not (type(dt) is float or isinstance(dt, (int, np.floating, np.integer))) or not 0.0 < float(dt) < math.inf:
             raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
         here = self.evaluate(q) if _finite(q) else None
         if here is None:
@@ -242,7 +254,7 @@ class Controller:
             return Step(np.zeros(self.robot.n), q.copy(), np.full(self.space.dim, np.nan), math.nan,
                         self.evaluate(self.q0), fault=fault, pose=self.space.kind == "pose")
         error = self.target_task.error(here.state)
-        distance = self.space.distance(error, self.tolerance)
+        distance = self._distance_of(error)
         reached = self._arrived(distance)
         pose = self.space.kind == "pose"
         tick = Tick(here.state, here.pairs, float(dt))
@@ -308,7 +320,17 @@ class Controller:
 
     def distance(self, q: np.ndarray) -> float:
         """The distance from ``q`` to the target that ``reached`` compares with the tolerance [m]."""
-        return self.space.distance(self.target_task.error(self.evaluate(q).state), self.tolerance)
+        return self._distance_of(self.target_task.error(self.evaluate(q).state))
+
+    def _distance_of(self, error: np.ndarray) -> float:
+        """``space.distance(error, tolerance)``, once per error array (the loop asks before
+        each tick, and the tick again)."""
+        cached = self._last_distance
+        if cached is not None and cached[0] is error and cached[1] == self.tolerance:
+            return cached[2]
+        distance = self.space.distance(error, self.tolerance)
+        self._last_distance = (error, self.tolerance, distance)
+        return distance
 
     def fault_at(self, q: np.ndarray) -> tuple[str, str] | None:
         """``(reason_code, reason)`` if the configuration collides, else None."""
@@ -367,6 +389,9 @@ class Controller:
             return None
         limits, qdot = list(self.limits), qdot.copy()
         return lambda: active_constraints(limits, tick, constraints, qdot)
+
+
+_FLOAT = np.dtype(float)
 
 
 def _finite(vector: np.ndarray) -> bool:

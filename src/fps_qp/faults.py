@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from .geometry import ObstaclePairs, first_self_collision, link_obstacle_pairs
+from .geometry import ObstaclePairs, first_chain_self_collision, link_obstacle_pairs
 from .robot import KinematicState, Robot
 from .scene import Scene
 
@@ -48,14 +48,10 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
     if fault is not None:
         return fault
     if check_self and robot.n >= 3:
-        points = state.joint_points
         solid = robot.solid_links
-        if solid.size == robot.n:
-            hit = first_self_collision(points[:-1], points[1:])
-        else:
-            starts, ends = robot.solid_link_ends
-            hit = first_self_collision(points.take(starts, axis=0), points.take(ends, axis=0))
-            hit = None if hit is None else (int(solid[hit[0]]), int(solid[hit[1]]))
+        starts, ends = robot.solid_link_ends
+        hit = first_chain_self_collision(state.joint_points, starts, ends)
+        hit = None if hit is None else (int(solid[hit[0]]), int(solid[hit[1]]))
         if hit is not None:
             return ("self_collision", f"links {hit[0] + 1} and {hit[1] + 1} cross")
     return None

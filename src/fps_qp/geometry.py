@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from .robot import KinematicState
     from .scene import Scene
 
-__all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "first_self_collision", "link_obstacle_pairs", "rows_kernel",
+__all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "first_chain_self_collision", "first_self_collision", "link_obstacle_pairs", "rows_kernel",
            "self_collision_pairs"]
 
 #: Segments closer than this [m] count as touching (what :func:`first_self_collision` reports).
@@ -179,7 +179,7 @@ def _self_collision_kernel(starts, ends, contact):
 
 # -- pairs and rows ------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)   # not frozen: built every tick (read it, never write it)
 class ObstaclePairs:
     """Every (link, obstacle) pair of one configuration, flattened link-major.
 
@@ -350,5 +350,21 @@ def first_self_collision(starts: np.ndarray, ends: np.ndarray,
         return None
     i, j = _self_collision_kernel(np.ascontiguousarray(starts, dtype=float),
                                   np.ascontiguousarray(ends, dtype=float), float(contact))
+    return None if i < 0 else (int(i), int(j))
+
+
+@jit
+def _chain_collision_kernel(points, starts, ends, contact):
+    """:func:`_self_collision_kernel` on the segments ``points[starts[i]] -> points[ends[i]]``."""
+    return _self_collision_kernel(points[starts], points[ends], contact)
+
+
+def first_chain_self_collision(points: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                               contact: float = SELF_CONTACT_DISTANCE) -> tuple[int, int] | None:
+    """:func:`first_self_collision` of the links from ``points[starts]`` to ``points[ends]``
+    (joint-point rows, int64), in one kernel call: the per-tick check of a chain."""
+    if starts.size < 3:
+        return None
+    i, j = _chain_collision_kernel(points, starts, ends, float(contact))
     return None if i < 0 else (int(i), int(j))
 

@@ -45,9 +45,9 @@ def bundled_urdf(name: str) -> Path | None:
     return path if path.is_file() else None
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)   # not frozen: built every tick, and frozen costs four times as much
 class KinematicState:
-    """Kinematics of one configuration, computed once per iteration.
+    """Kinematics of one configuration, computed once per iteration (read it, never write it).
 
     Attributes:
         q: Joint configuration [rad], shape (n,).

@@ -39,7 +39,9 @@ def test_segment_distance_equals_a_search(a0, a1, b0, b1, kind):
         a1 = a0.copy()
     if kind in ("b point", "both points"):
         b1 = b0.copy()
-    assert abs(_segment_distance(a0, a1, b0, b1) - _reference(a0, a1, b0, b1)) < 1e-9
+    # A segment of length <= 1e-9 m (squared length <= 1e-18) counts as its start point, so
+    # the kernel may be off by that length (hypothesis found a0 = (0, 0, 1e-9), a1 = b0 = b1 = 0).
+    assert abs(_segment_distance(a0, a1, b0, b1) - _reference(a0, a1, b0, b1)) <= 1e-9 + 1e-12
 
 
 def test_a_segment_against_a_point_at_its_end():

@@ -7,6 +7,7 @@ at this tick; inactive rows are left out. A method takes them as a list, as Pink
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
@@ -107,10 +108,16 @@ def gather_constraints(limits: Sequence[Limit], tick: Tick) -> QpConstraints:
     else:
         G = np.vstack([b.G for b in blocks])
         h = np.concatenate([b.h for b in blocks])
-    if (lb is not None and (np.isnan(lb).any() or np.isnan(ub).any())) or \
-            (G is not None and (not np.isfinite(G.sum()) or np.isnan(h.sum()))):
+    # np.maximum.reduce propagates a NaN (and only a NaN: an infinite bound is fine), one C
+    # loop per array; a sum is non-finite when any row entry is
+    if (lb is not None and (math.isnan(_max_reduce(lb)) or math.isnan(_max_reduce(ub)))) or \
+            (G is not None and (not math.isfinite(_add_reduce(G, None)) or math.isnan(_add_reduce(h)))):
         _raise_non_finite(limits, boxes, blocks, owners)
     return QpConstraints(lb, ub, G, h, boxes, owners)
+
+
+_max_reduce = np.maximum.reduce
+_add_reduce = np.add.reduce
 
 
 class NonFiniteConstraints(ArithmeticError):

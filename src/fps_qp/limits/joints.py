@@ -6,12 +6,21 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from ..compiled import jit
 from .base import Bounds, Limit
 
 if TYPE_CHECKING:
     from ..tasks.base import Tick
 
 __all__ = ["JointPositionLimit", "JointVelocityLimit"]
+
+
+@jit
+def position_bounds(lower, upper, q, dt, lb, ub):  # pragma: no cover - compiled
+    """``lb = (q_min - q) / dt``, ``ub = (q_max - q) / dt`` (numpy's elementwise arithmetic)."""
+    for i in range(q.size):
+        lb[i] = (lower[i] - q[i]) / dt
+        ub[i] = (upper[i] - q[i]) / dt
 
 
 def _names(names: Sequence[str] | None, n: int) -> list[str]:
@@ -35,8 +44,10 @@ class JointPositionLimit(Limit):
         self.joint_names = _names(joint_names, self.lower.size)
 
     def compute_qp_bounds(self, tick: Tick) -> Bounds:
-        q = tick.state.q
-        return Bounds((self.lower - q) / tick.dt, (self.upper - q) / tick.dt)
+        n = self.lower.size
+        lb, ub = np.empty(n), np.empty(n)
+        position_bounds(self.lower, self.upper, tick.state.q, float(tick.dt), lb, ub)
+        return Bounds(lb, ub)
 
     def bound_name(self, joint: int, side: str) -> str:
         return f"{self.joint_names[joint]} {side}"

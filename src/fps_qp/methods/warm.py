@@ -25,6 +25,8 @@ class WarmBackend:
     """Minimise ``1/2 x^T H x - c^T x`` s.t. ``G x <= h``, ``lb <= x <= ub``, reusing a workspace."""
 
     name = "?"
+    #: Whether :meth:`solve` returns its answer already projected onto ``[lb, ub]``.
+    projects = False
 
     def __init__(self, settings: dict) -> None:
         self.settings = dict(settings)
@@ -35,13 +37,16 @@ class WarmBackend:
 
 
 class DaqpWarm(WarmBackend):
-    """DAQP called directly through its own ``daqp.solve``, with the bound and sense
-    arrays built once per problem shape.
+    """DAQP's C solver called from a compiled kernel (:mod:`~fps_qp.methods.daqp_direct`),
+    else through its own ``daqp.solve`` with the bound and sense arrays built once per
+    problem shape.
 
     DAQP's ``Model.update`` re-factorises ``H`` and, with a new ``H`` every step, costs
-    more than a fresh ``daqp.solve`` (measured: about 6 us against 4.7 us at 20 joints);
-    what the direct call saves is qpsolvers' problem object, conversions and checks. The
-    arguments are those qpsolvers passes, so the step is the same bit for bit.
+    more than a fresh solve (measured: about 6 us against 4.7 us at 20 joints); what the
+    direct call saves is qpsolvers' problem object, conversions and checks, and (through
+    the kernel) ``daqp.solve``'s own wrapper. The arguments are those qpsolvers passes, so
+    the step is the same bit for bit. The solution comes back projected onto the box
+    (:attr:`projects`), as the method would project it.
     """
 
     name = "daqp"
@@ -50,12 +55,21 @@ class DaqpWarm(WarmBackend):
         super().__init__(settings)
         import daqp  # at construction: an ImportError here, not in the loop
 
+        from .daqp_direct import load_direct_daqp
+
         self._daqp_solve = daqp.solve
+        self._direct = load_direct_daqp(self.settings)
+        self.projects = self._direct is not None
         self._shape: tuple[int, int, int] | None = None
         self._sense = np.zeros(0, dtype=np.intc)
         self._no_rows = np.zeros((0, 0))
 
     def solve(self, H, c, G, h, lb, ub):
+        if self._direct is not None:
+            x, exitflag = self._direct.solve(H, c, G, h, lb, ub)
+            if exitflag <= 0:
+                raise NoSolutionFound("daqp", f"DAQP exit flag {exitflag} (infeasible or not converged)")
+            return x
         n = c.size
         mineq = 0 if G is None else G.shape[0]
         ms = 0 if lb is None and ub is None else n

@@ -110,6 +110,8 @@ class WeightedLeastNorm(Method):
 
                 self._warm = make_warm_backend(self.profile.name, self.profile.settings)
             qdot = self._warm.solve(H, c, cons.G, cons.h, cons.lb, cons.ub)
+            if self._warm.projects:
+                return qdot
         else:
             qdot = solve_qp(self.profile, H, c, cons.G, cons.h, cons.lb, cons.ub)
         # A backend's own feasibility tolerance (1e-6 for first-order ones) must not let a

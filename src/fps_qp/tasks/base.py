@@ -27,9 +27,10 @@ class Objective(NamedTuple):
     c: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)   # not frozen: built every tick, and frozen doubles the cost
 class Tick:
-    """What every task and limit reads in one control tick, computed once by the controller.
+    """What every task and limit reads in one control tick, computed once by the controller
+    (read it, never write it).
 
     Attributes:
         state: Kinematics of the configuration (Pinocchio's pass, the link points, Jacobians).

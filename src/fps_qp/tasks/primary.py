@@ -65,13 +65,14 @@ class EndEffectorTask(Task):
         self.target: np.ndarray | None = None
         self.feedforward = np.zeros(dim)
         self._error_of: tuple[KinematicState, np.ndarray] | None = None
+        self._jacobian_of: tuple[KinematicState, np.ndarray] | None = None
 
     def set_target(self, target: np.ndarray, feedforward: np.ndarray | None = None) -> None:
         """Track ``target`` (a row of the task's width: x, y[, z][, qx, qy, qz, qw]) with the
         optional feed-forward velocity [m/s] (CLIK's ``xdot_d``)."""
         self.target = np.asarray(target, dtype=float)
         self.feedforward = np.zeros(self.space.dim) if feedforward is None else np.asarray(feedforward, dtype=float)
-        self._error_of = None
+        self._error_of = self._jacobian_of = None
 
     def error(self, state: KinematicState) -> np.ndarray:
         """``x_d - x`` in the task rows (for a pose ``(p_d - p, log3(R_d R^T))``), computed
@@ -86,8 +87,14 @@ class EndEffectorTask(Task):
         return error
 
     def jacobian(self, state: KinematicState) -> np.ndarray:
-        """The task Jacobian ``-de/dq`` at the task's error, shape (dim, n)."""
-        return self.space.jacobian(state, self.error(state))
+        """The task Jacobian ``-de/dq`` at the task's error, shape (dim, n), C-ordered;
+        computed once per state (the solve and the singular check read it)."""
+        cached = self._jacobian_of
+        if cached is not None and cached[0] is state:
+            return cached[1]
+        jacobian = np.ascontiguousarray(self.space.jacobian(state, self.error(state)))
+        self._jacobian_of = (state, jacobian)
+        return jacobian
 
     def commanded_velocity(self, state: KinematicState) -> np.ndarray:
         """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
@@ -95,8 +102,7 @@ class EndEffectorTask(Task):
 
     def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         state = tick.state
-        primary_terms(np.ascontiguousarray(self.jacobian(state)), self.axes, self.commanded_velocity(state),
-                      self.weight, H, c)
+        primary_terms(self.jacobian(state), self.axes, self.commanded_velocity(state), self.weight, H, c)
 
 
 def end_effector_task(tasks) -> EndEffectorTask:
