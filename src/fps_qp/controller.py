@@ -67,8 +67,6 @@ class Step:
         qdot: Joint velocity [rad/s] (zero on a reached or faulted tick).
         q_next: ``q`` integrated over ``dt`` [rad]; ``q`` itself when nothing moved (the
             target is within tolerance, or a fault came before integrating).
-        error_m: Position error to the target at ``q`` [m].
-        orientation_error_rad: Rotation error at ``q`` for a pose task [rad], else None.
         distance: The measure ``reached`` compares with the tolerance [m]: ``error_m``, or
             for a pose the larger of it and the angle scaled by the tolerances' ratio.
         min_clearance_m: Smallest link-obstacle clearance at ``q_next`` [m]; None without
@@ -99,11 +97,13 @@ class Step:
 
     @property
     def error_m(self) -> float:
+        """Position error to the target at ``q`` [m]."""
         position = self._error[:3] if self._pose else self._error
         return math.sqrt(float(position.dot(position)))
 
     @property
     def orientation_error_rad(self) -> float | None:
+        """Rotation error at ``q`` for a pose task [rad], else None."""
         return math.sqrt(float(self._error[3:].dot(self._error[3:]))) if self._pose else None
 
     @property
@@ -166,6 +166,7 @@ class Controller:
         self.self_collision = bool(self_collision)
         self.obstacle_pairs = obstacle_pairs or capsule_pairs(robot, scene)
         self._q_shape = (robot.n,)
+        self._pose = self.target_task.space.kind == "pose"
         self._last_distance: tuple[np.ndarray, float, float] | None = None
         self.ticks = 0                 # solves so far
         self.targets_reached = 0
@@ -246,7 +247,7 @@ class Controller:
                 non-finite ``q`` is a ``non_finite`` fault, as a measurement can be).
         """
         q = self._checked_q(q)
-        if not (type(dt) is float or isinstance(dt, (int, np.floating, np.integer))) or not 0.0 < float(dt) < math.inf:
+        if not (type(dt) is float or isinstance(dt, (int, float, np.floating, np.integer))) or not 0.0 < float(dt) < math.inf:
             raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
         here = self.evaluate(q) if _finite(q) else None
         if here is None:
@@ -256,7 +257,7 @@ class Controller:
         error = self.target_task.error(here.state)
         distance = self._distance_of(error)
         reached = self._arrived(distance)
-        pose = self.space.kind == "pose"
+        pose = self._pose
         tick = Tick(here.state, here.pairs, float(dt))
         if not self._reached:
             self.method.before_solve(self.ticks, self.targets_reached)   # a reached target costs FPS nothing
@@ -308,7 +309,7 @@ class Controller:
     # -- helpers the loop and the runner use -------------------------------------------
     def evaluate(self, q: np.ndarray) -> Evaluation:
         """Kinematics and pairs at ``q``, reused when ``q`` is the last evaluated one."""
-        key = np.asarray(q, dtype=float).tobytes()
+        key = (q if type(q) is np.ndarray and q.dtype == _FLOAT else np.asarray(q, dtype=float)).tobytes()
         last = self._last
         # Compared by value (bit for bit), never by identity: a caller may refill its q buffer in place.
         if last is not None and key == last[0]:

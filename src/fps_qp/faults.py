@@ -21,7 +21,9 @@ def capsule_pairs(robot: Robot, scene: Scene) -> Callable[[KinematicState], Obst
     """``state -> ObstaclePairs`` of the robot's links (capsules of ``robot.link_radii``, or
     the bare segments when every radius is 0) against the scene's obstacles."""
     radii = robot.link_radii if robot.link_radii.any() else None
-    return lambda state: link_obstacle_pairs(state, scene, radii)
+    empty = ObstaclePairs.empty()
+    # an empty scene answers at once (its obstacles are read every call: they may be replaced)
+    return lambda state: link_obstacle_pairs(state, scene, radii) if scene.obstacles else empty
 
 
 def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:

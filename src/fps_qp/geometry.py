@@ -26,8 +26,8 @@ if TYPE_CHECKING:
     from .robot import KinematicState
     from .scene import Scene
 
-__all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "first_chain_self_collision", "first_self_collision", "link_obstacle_pairs", "rows_kernel",
-           "self_collision_pairs"]
+__all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "first_chain_self_collision", "first_self_collision",
+           "link_obstacle_pairs", "rows_kernel", "self_collision_pairs"]
 
 #: Segments closer than this [m] count as touching (what :func:`first_self_collision` reports).
 SELF_CONTACT_DISTANCE = 1e-9

@@ -195,12 +195,9 @@ class TaskSpace:
         """``K e`` clipped to ``max_speed`` [m/s] (and, for a pose, its angular part to
         ``max_angular_speed`` [rad/s], separately)."""
         if self.kind != "pose":
-            xdot = gain * error
-            # A gain near the float range (hostile input) overflows the square to inf: the
-            # clip then scales by max_speed / inf = 0, and the loop's own checks end the run.
-            with np.errstate(over="ignore"):
-                speed = math.sqrt(xdot.dot(xdot))
-            return xdot if speed <= max_speed else xdot * (max_speed / speed)
+            from .tasks.primary import commanded_kernel   # compiled; imported on first use
+
+            return commanded_kernel(np.ascontiguousarray(error, dtype=float), float(gain), float(max_speed))
         xdot = gain * error
         for part, limit in ((slice(0, 3), max_speed), (slice(3, 6), self.max_angular_speed)):
             speed = math.sqrt(xdot[part].dot(xdot[part]))

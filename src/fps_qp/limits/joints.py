@@ -44,9 +44,11 @@ class JointPositionLimit(Limit):
         self.joint_names = _names(joint_names, self.lower.size)
 
     def compute_qp_bounds(self, tick: Tick) -> Bounds:
-        n = self.lower.size
-        lb, ub = np.empty(n), np.empty(n)
-        position_bounds(self.lower, self.upper, tick.state.q, float(tick.dt), lb, ub)
+        q = tick.state.q
+        if q.shape != self.lower.shape or q.shape != self.upper.shape:   # broadcast limits: numpy's rules
+            return Bounds((self.lower - q) / tick.dt, (self.upper - q) / tick.dt)
+        lb, ub = np.empty(q.size), np.empty(q.size)
+        position_bounds(self.lower, self.upper, q, float(tick.dt), lb, ub)
         return Bounds(lb, ub)
 
     def bound_name(self, joint: int, side: str) -> str:

@@ -5,7 +5,7 @@ calls, with the same problem and settings, without the Python wrapper around it.
 allocates the bound, sense and multiplier arrays, builds three C structs and a result
 dict; the solve itself of a 7-joint box QP is ~1.2 us. Here the structs live in numpy
 buffers built once, and one kernel fills the bounds, the problem's pointers and calls
-``daqp_quadprog`` by its address (an LLVM call, so the kernel caches). The answer is
+``daqp_quadprog`` by its address (:mod:`fps_qp.native`). The answer is
 ``daqp.solve``'s bit for bit (``tests/core/test_daqp_direct.py``, random problems). Only
 compiled: interpreted, ``daqp.solve`` itself is faster than this kernel through ctypes.
 
@@ -21,6 +21,7 @@ import ctypes
 import numpy as np
 
 from ..compiled import COMPILED, jit
+from ..native import call3
 
 __all__ = ["LAYOUTS", "DirectDaqp", "load_direct_daqp"]
 
@@ -54,40 +55,6 @@ class _Settings(ctypes.Structure):
                 ("rel_subopt", ctypes.c_double), ("abs_subopt", ctypes.c_double), ("sing_tol", ctypes.c_double),
                 ("refactor_tol", ctypes.c_double), ("time_limit", ctypes.c_double), ("w_soft", ctypes.c_double),
                 ("eq_reduction", ctypes.c_int), ("presolve", ctypes.c_int)]
-
-
-def _call_python(address, a, b, c):
-    """Call the C function ``void f(void*, void*, void*)`` at ``address`` (through ctypes)."""
-    _C3(address)(a, b, c)
-
-
-_C3 = ctypes.CFUNCTYPE(None, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64)
-
-
-def _compiled_call():
-    """The compiled form of :func:`_call_python`: an LLVM call through the address (a numba
-    intrinsic, so that the kernel caches: a ctypes function as a global or an argument
-    would either stop numba's cache or cost a slow ``typeof`` on every call)."""
-    from llvmlite import ir
-    from numba import types
-    from numba.extending import intrinsic
-
-    @intrinsic
-    def call(typingctx, address, a, b, c):
-        signature = types.void(types.int64, types.int64, types.int64, types.int64)
-
-        def codegen(context, builder, sig, args):
-            word = ir.IntType(64)
-            function = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [word] * 3).as_pointer())
-            builder.call(function, args[1:])
-            return context.get_dummy_value()
-
-        return signature, codegen
-
-    return call
-
-
-_call = _compiled_call() if COMPILED else _call_python
 
 
 @jit
@@ -137,7 +104,7 @@ def daqp_kernel(quadprog, H, c, G, h, lb, ub, x, work, sense, blocks, blocks32,
         blocks[_PROBLEM_WORDS + w] = 0
     blocks[_PROBLEM_WORDS + _X] = x.ctypes.data
     blocks[_PROBLEM_WORDS + _LAM] = base + 8 * (n + 2 * m) if m else 0
-    _call(quadprog, blocks.ctypes.data + 8 * _PROBLEM_WORDS, blocks.ctypes.data, settings)
+    call3(quadprog, blocks.ctypes.data + 8 * _PROBLEM_WORDS, blocks.ctypes.data, settings)
     flag = blocks32[2 * _PROBLEM_WORDS + _EXITFLAG]
     if flag > 0 and ms:
         finite = True
@@ -179,16 +146,43 @@ class DirectDaqp:
                 setattr(self._settings, name, value)
             except TypeError:
                 raise ValueError(f"DAQP setting {name}: {value!r} is not a number") from None
-        self._settings_address = ctypes.addressof(self._settings)
-        self._address = ctypes.cast(quadprog, ctypes.c_void_p).value
-        self._blocks = np.zeros(_PROBLEM_WORDS + _RESULT_WORDS, dtype=np.int64)
-        self._blocks32 = self._blocks.view(np.int32)
+        #: Addresses of the settings struct and of ``daqp_quadprog``, and the problem and
+        #: result structs' buffer: what :func:`daqp_kernel` takes.
+        self.settings_address = ctypes.addressof(self._settings)
+        self.address = ctypes.cast(quadprog, ctypes.c_void_p).value
+        self.blocks = np.zeros(_PROBLEM_WORDS + _RESULT_WORDS, dtype=np.int64)
+        self._blocks32 = self.blocks.view(np.int32)
         self._sizes: tuple[int, int] | None = None
         self._empty = np.zeros(0)
+        self._zeros = np.zeros(0, dtype=np.intc)
+
+    def sense(self, m: int) -> np.ndarray:
+        """``m`` zeros for DAQP's constraint senses (every row an inequality), reused."""
+        if self._zeros.size < m:
+            self._zeros = np.zeros(max(m, 2 * self._zeros.size), dtype=np.intc)
+        return self._zeros
+
+    @staticmethod
+    def fits(H, c, G, h, lb, ub) -> bool:
+        """Whether the arrays have the shapes the kernel reads (it checks no bounds: a
+        misshapen input goes to ``daqp.solve``, which reports it)."""
+        if type(c) is not np.ndarray or c.ndim != 1:
+            return False
+        n = c.size
+        if type(H) is not np.ndarray or H.shape != (n, n):
+            return False
+        for bound in (lb, ub):
+            if bound is not None and (type(bound) is not np.ndarray or bound.shape != (n,)):
+                return False
+        if G is None:
+            return h is None or np.size(h) == 0
+        return type(G) is np.ndarray and type(h) is np.ndarray and G.ndim == 2 and G.shape[1] == n \
+            and h.shape == (G.shape[0],)
 
     def solve(self, H: np.ndarray, c: np.ndarray, G: np.ndarray | None, h: np.ndarray | None,
               lb: np.ndarray | None, ub: np.ndarray | None) -> tuple[np.ndarray, int]:
-        """``(x, exit flag)``: x projected onto the box when the flag is > 0 and x finite."""
+        """``(x, exit flag)``: x projected onto the box when the flag is > 0 and x finite.
+        The shapes must be those :meth:`fits` accepts."""
         n = c.size
         if lb is None and ub is None:
             lb = ub = self._empty
@@ -198,15 +192,15 @@ class DirectDaqp:
         k = 0 if G is None else G.shape[0]
         m = lb.size + k
         if self._sizes != (n, m):
-            self._work, self._sense, self._no_rows = np.empty(n + 3 * m), np.zeros(m, dtype=np.intc), np.zeros((0, n))
+            self._work, self._no_rows = np.empty(n + 3 * m), np.zeros((0, n))
             self._sizes = (n, m)
         if k:
             G = np.ascontiguousarray(G, dtype=float)
         else:
             G, h = self._no_rows, self._empty
         x = np.empty(n)
-        flag = daqp_kernel(self._address, np.ascontiguousarray(H, dtype=float), c, G, h, lb, ub, x, self._work,
-                           self._sense, self._blocks, self._blocks32, self._settings_address)
+        flag = daqp_kernel(self.address, np.ascontiguousarray(H, dtype=float), c, G, h, lb, ub, x, self._work,
+                           self.sense(m), self.blocks, self._blocks32, self.settings_address)
         return x, int(flag)
 
 

@@ -58,15 +58,16 @@ class DaqpWarm(WarmBackend):
         from .daqp_direct import load_direct_daqp
 
         self._daqp_solve = daqp.solve
-        self._direct = load_direct_daqp(self.settings)
-        self.projects = self._direct is not None
+        #: DAQP's C solver (:class:`~fps_qp.methods.daqp_direct.DirectDaqp`), or None.
+        self.direct = load_direct_daqp(self.settings)
+        self.projects = self.direct is not None
         self._shape: tuple[int, int, int] | None = None
         self._sense = np.zeros(0, dtype=np.intc)
         self._no_rows = np.zeros((0, 0))
 
     def solve(self, H, c, G, h, lb, ub):
-        if self._direct is not None:
-            x, exitflag = self._direct.solve(H, c, G, h, lb, ub)
+        if self.direct is not None and self.direct.fits(H, c, G, h, lb, ub):
+            x, exitflag = self.direct.solve(H, c, G, h, lb, ub)
             if exitflag <= 0:
                 raise NoSolutionFound("daqp", f"DAQP exit flag {exitflag} (infeasible or not converged)")
             return x
@@ -95,7 +96,10 @@ class DaqpWarm(WarmBackend):
                                              self._sense, **self.settings)
         if exitflag <= 0:
             raise NoSolutionFound("daqp", f"DAQP exit flag {exitflag} (infeasible or not converged)")
-        return np.asarray(x, dtype=float)
+        x = np.asarray(x, dtype=float)
+        if self.projects and lb is not None and ub is not None and x.shape == np.shape(lb) and np.isfinite(x).all():
+            return np.minimum(np.maximum(x, lb), ub)     # what the method would have done
+        return x
 
 
 class OsqpWarm(WarmBackend):

@@ -10,55 +10,11 @@ from ..errors import NoSolutionFound
 from ..limits.base import Limit, QpConstraints, gather_constraints
 from ..tasks.base import Task, Tick, assemble_objective
 from .base import Method
+from .closed_form import solve_closed_form
 from .registry import register_method
 from .solvers import CLOSED_FORM, SolverProfile, load_profile, solve_qp
 
 __all__ = ["WeightedLeastNorm", "solve_closed_form"]
-
-
-try:  # LAPACK's dgesv without np.linalg.solve's wrapping (the same routine: the same bits)
-    from scipy.linalg.lapack import dgesv as _dgesv, dpotrf as _dpotrf
-except ImportError:  # pragma: no cover - scipy is a dependency
-    _dgesv = _dpotrf = None
-
-#: H counts as singular when its Cholesky factor's smallest pivot, squared, falls below
-#: this fraction of its largest: past it the step is dominated by rounding.
-SINGULAR_RCOND = 1e-13
-
-
-def _positive_definite(H: np.ndarray) -> bool:
-    """Whether ``H`` is numerically positive definite (Cholesky succeeds, pivots not tiny).
-
-    LU solves a rank-deficient H (the primary task alone, ``weights.damping = 0``) without
-    complaint and returns a step of rounding noise; Cholesky's pivots expose it.
-    """
-    if _dpotrf is None:  # pragma: no cover
-        return bool(np.all(np.linalg.eigvalsh(H) > 0))
-    factor, info = _dpotrf(H, lower=1, clean=0, overwrite_a=0)
-    if info != 0:
-        return False
-    pivots = np.abs(np.diag(factor))
-    return bool(pivots.min() ** 2 > SINGULAR_RCOND * pivots.max() ** 2)
-
-
-def solve_closed_form(H: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``H^{-1} c`` (Eq. 22) by LU with partial pivoting, once H is known positive definite.
-
-    Raises:
-        NoSolutionFound: ``H`` is singular or not positive definite.
-    """
-    if not _positive_definite(H):
-        raise NoSolutionFound(CLOSED_FORM, "H is singular (not positive definite); raise weights.damping")
-    if _dgesv is not None and H.dtype == np.float64 and c.dtype == np.float64:
-        _, _, x, info = _dgesv(H, c)
-        if info == 0:
-            return x
-        if info > 0:
-            raise NoSolutionFound(CLOSED_FORM, f"H is singular (zero pivot {info}); raise weights.damping")
-    try:
-        return np.linalg.solve(H, c)
-    except np.linalg.LinAlgError as err:
-        raise NoSolutionFound(CLOSED_FORM, f"H is singular ({err}); raise weights.damping") from err
 
 
 @register_method
@@ -74,6 +30,7 @@ class WeightedLeastNorm(Method):
     def __init__(self, profile: SolverProfile | None = None) -> None:
         self.profile = profile
         self._warm = None   # the warm backend (profile.warm), built at the first QP step
+        self._plan: tuple | None = None   # (tasks, limits, FusedQp or None) of the last QP step
         self.last_constraints: QpConstraints | None = None
 
     @classmethod
@@ -92,12 +49,59 @@ class WeightedLeastNorm(Method):
     def reset(self) -> None:
         super().reset()
         self._warm = None
+        self._plan = None
 
     def warm_up(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
-        """Assemble one objective (no solve, no state change): compiles the task kernels."""
+        """Assemble one objective, and run the fused solve once where it applies (no state
+        change): compiles or loads the kernels a step runs."""
         assemble_objective(list(tasks), tick)
+        try:    # a warm-up never fails a run: the first tick reports what is wrong
+            fused = self._fused(tick, tasks, limits)
+            if fused is not None:
+                fused.solve(tick)
+            if self.profile is not None:
+                gather_constraints(limits, tick)
+                if fused is None and self.profile.warm and getattr(self._warm_backend(), "direct", None):
+                    n = tick.n   # one solve of the same types loads DAQP's kernel
+                    self._warm.direct.solve(np.eye(n), np.zeros(n), None, None, -np.ones(n), np.ones(n))
+        except (ArithmeticError, ValueError, NoSolutionFound):
+            pass
+
+    def _warm_backend(self):
+        if self._warm is None or self._warm.name != self.profile.name:
+            from .warm import make_warm_backend
+
+            self._warm = make_warm_backend(self.profile.name, self.profile.settings)
+        return self._warm
+
+    def _fused(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]):
+        """The :class:`~fps_qp.methods.fused.FusedQp` of these tasks and limits, or None
+        (another backend, or a task or limit it does not know); decided once per list."""
+        plan = self._plan
+        if plan is not None and plan[2] is not None and plan[2].fits(tasks, limits):
+            return plan[2]
+        if plan is not None and plan[2] is None and _same(plan[0], tasks) and _same(plan[1], limits):
+            return None
+        fused = None
+        if self.profile is None or (self.profile.warm and self.profile.name == "daqp"):
+            from .fused import FusedQp
+
+            direct = None if self.profile is None else getattr(self._warm_backend(), "direct", None)
+            fused = FusedQp.of(list(tasks), list(limits), direct, tick.n, closed_form=self.profile is None)
+        self._plan = (tuple(tasks), tuple(limits), fused)
+        return fused
 
     def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:
+        fused = self._fused(tick, tasks, limits)
+        if fused is not None:
+            qdot, flag, constraints = fused.solve(tick)     # the closed form raises itself
+            if self.profile is None:
+                return qdot
+            if flag != fused.NON_FINITE:   # else the general path names the limit
+                self.last_constraints = constraints or _NO_CONSTRAINTS
+                if flag <= 0:
+                    raise NoSolutionFound("daqp", f"DAQP exit flag {flag} (infeasible or not converged)")
+                return qdot
         H, c = assemble_objective(list(tasks), tick)
         if self.profile is None:
             if limits:
@@ -105,11 +109,7 @@ class WeightedLeastNorm(Method):
             return solve_closed_form(H, c)
         cons = self.last_constraints = gather_constraints(limits, tick)
         if self.profile.warm:
-            if self._warm is None or self._warm.name != self.profile.name:
-                from .warm import make_warm_backend
-
-                self._warm = make_warm_backend(self.profile.name, self.profile.settings)
-            qdot = self._warm.solve(H, c, cons.G, cons.h, cons.lb, cons.ub)
+            qdot = self._warm_backend().solve(H, c, cons.G, cons.h, cons.lb, cons.ub)
             if self._warm.projects:
                 return qdot
         else:
@@ -121,3 +121,11 @@ class WeightedLeastNorm(Method):
         if lb is None or qdot.shape != lb.shape or not np.isfinite(qdot).all():
             return qdot
         return np.minimum(np.maximum(qdot, lb), ub)
+
+
+_NO_CONSTRAINTS = QpConstraints(None, None, None, None, [], [])   # what gather_constraints([]) gives
+
+
+def _same(kept: tuple, given: Sequence) -> bool:
+    """Whether ``given`` holds the very objects of ``kept``, in order."""
+    return len(kept) == len(given) and all(a is b for a, b in zip(kept, given))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..compiled import jit
@@ -26,6 +28,15 @@ def primary_terms(J, axes, xdot, weight, H, c):  # pragma: no cover - compiled
             for r in range(m):
                 acc += (axes[r] * J[r, a]) * J[r, b]
             H[a, b] += weight * acc
+
+
+@jit
+def commanded_kernel(error, gain, max_speed):  # pragma: no cover - compiled
+    """``K e`` clipped to ``max_speed``: the common rule of a planar or position task, a new
+    array (``numpy.dot``'s sum, BLAS's: the bits of the numpy expression it replaces)."""
+    xdot = gain * error
+    speed = math.sqrt(np.dot(xdot, xdot))   # an overflow gives inf: the clip then scales by 0
+    return xdot if speed <= max_speed else xdot * (max_speed / speed)
 
 
 class EndEffectorTask(Task):
@@ -98,7 +109,9 @@ class EndEffectorTask(Task):
 
     def commanded_velocity(self, state: KinematicState) -> np.ndarray:
         """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
-        return self.space.commanded(self.error(state), self.gain, self.max_tip_speed)
+        if self.space.kind == "pose":
+            return self.space.commanded(self.error(state), self.gain, self.max_tip_speed)
+        return commanded_kernel(self.error(state), self.gain, self.max_tip_speed)
 
     def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         state = tick.state

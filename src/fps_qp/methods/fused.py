@@ -1,0 +1,346 @@
+"""Eq. (19)'s QP for the built-in tasks and limits, assembled and solved in one compiled call.
+
+:meth:`WeightedLeastNorm.step <fps_qp.methods.wln.WeightedLeastNorm.step>` adds the tasks'
+terms one by one, gathers the limits' boxes and rows, and calls the warm solver: with four
+tasks and a box that is a dozen Python calls and two dozen small numpy operations per tick,
+most of a 3-D step. When every task and limit is one of the built-in classes below (not a
+subclass: its kernel is known) and DAQP's C solver is at hand
+(:mod:`~fps_qp.methods.daqp_direct`), :class:`FusedQp` runs the same kernels in one call:
+each task's term (``primary_terms``, ``obstacle_terms``, ``joint_limit_terms``,
+``damping_terms``), each limit's box or rows (``position_bounds``, the damper's rule on
+``rows_kernel``), the boxes folded as :func:`~fps_qp.limits.base.gather_constraints` folds
+them, then ``daqp_quadprog``: the same operations in the same order, so the step is the
+general path's bit for bit (``tests/core/test_fused.py``). A task of one's own, a pose task,
+the self-collision pairs, the closed form or another backend take the general path.
+
+The constraints of the solve (``Step.active``, the singular escape) are built from the
+call's buffer only when someone reads them (:class:`FusedConstraints`).
+"""
+
+from __future__ import annotations
+
+import operator
+
+import numpy as np
+
+from ..compiled import COMPILED, jit
+from ..geometry import rows_kernel
+from ..limits.base import Bounds, QpConstraints
+from ..limits.dampers import ObstacleDamper
+from ..limits.joints import JointPositionLimit, JointVelocityLimit, position_bounds
+from ..tasks.damping import DampingTask, damping_terms
+from ..tasks.joint_limits import JointLimitTask, joint_limit_terms
+from ..tasks.obstacles import ObstacleTask, obstacle_terms
+from ..tasks.primary import EndEffectorTask, commanded_kernel, primary_terms
+from .closed_form import closed_form_kernel, lapack, raise_for
+from .daqp_direct import daqp_kernel
+
+__all__ = ["FusedConstraints", "FusedQp"]
+
+PRIMARY, OBSTACLE, JOINT_LIMIT, DAMPING = 0, 1, 2, 3
+TASK_KINDS = {EndEffectorTask: PRIMARY, ObstacleTask: OBSTACLE, JointLimitTask: JOINT_LIMIT, DampingTask: DAMPING}
+POSITION, VELOCITY, DAMPER = 0, 1, 2
+LIMIT_KINDS = {JointPositionLimit: POSITION, JointVelocityLimit: VELOCITY, ObstacleDamper: DAMPER}
+
+#: The kernel's answer when a bound or row is not finite: the general path then raises
+#: :class:`~fps_qp.limits.base.NonFiniteConstraints` with the limit's name.
+NON_FINITE = -1_000_000
+
+# fparams: gain, max tip speed, obstacle influence, joint-limit margin, damper gain, safety
+# distance, damper influence, dt_ref, damper speed.
+_F_SIZE = 9
+
+
+@jit
+def _np_max(a, b):  # pragma: no cover - compiled
+    """``np.maximum`` of two floats: NaN if either is, the second on a tie (signed zeros)."""
+    return a if a > b or a != a else b
+
+
+@jit
+def _np_min(a, b):  # pragma: no cover - compiled
+    """``np.minimum`` of two floats, as :func:`_np_max`."""
+    return a if a < b or a != a else b
+
+
+@jit
+def _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+               point, normal, link, clearance, H, c):  # pragma: no cover - compiled
+    """Every task's term into ``H``, ``c`` (zeroed), in list order (assemble_objective)."""
+    H[:, :] = 0.0
+    c[:] = 0.0
+    for k in range(kinds.size):
+        kind, weight = kinds[k], weights[k]
+        if kind == PRIMARY:
+            xdot = commanded_kernel(error, fparams[0], fparams[1])
+            primary_terms(tip_jac[:axes.size], axes, xdot, weight, H, c)
+        elif kind == OBSTACLE:
+            if clearance.size:
+                obstacle_terms(jw, support, point, normal, link, clearance, weight, fparams[2], H)
+        elif kind == JOINT_LIMIT:
+            joint_limit_terms(q, consts[0], consts[1], fparams[3], weight, H)
+        else:
+            damping_terms(weight, H)
+
+
+@jit
+def _damper_rows(fparams, form, dt, jw, support, point, normal, link, clearance, G, h):  # pragma: no cover
+    """ObstacleDamper's rows ``G qdot <= h`` for the pairs inside its influence; their count."""
+    influence, safety = fparams[6], fparams[5]
+    count = 0
+    for p in range(clearance.size):
+        if clearance[p] < influence:
+            count += 1
+    index = np.empty(count, dtype=np.int64)
+    k = 0
+    for p in range(clearance.size):
+        if clearance[p] < influence:
+            index[k] = p
+            k += 1
+    rows_kernel(jw, point, normal, link, index, support, G[:count])
+    gain, dt_ref, speed = fparams[4], fparams[7], fparams[8]
+    band = influence - safety
+    for r in range(count):
+        margin = clearance[index[r]] - safety
+        if form == 1 and dt * speed <= band:       # neo
+            h[r] = speed * margin / band
+        elif form == 0 and dt * gain <= dt_ref:    # step
+            h[r] = gain * margin / dt_ref
+        else:
+            h[r] = margin / dt
+    return count
+
+
+@jit
+def _constraints(limit_kinds, fparams, form, consts, dt, jw, support, q, point, normal, link, clearance,
+                 boxes, lb, ub, G, h):  # pragma: no cover - compiled
+    """Every limit's box or rows, the boxes folded in list order (gather_constraints):
+    ``(has a box, rows, finite)``."""
+    n = q.size
+    has_box = False
+    rows = 0
+    for k in range(limit_kinds.size):
+        kind = limit_kinds[k]
+        if kind == DAMPER:
+            if clearance.size:
+                rows = _damper_rows(fparams, form, dt, jw, support, point, normal, link, clearance, G, h)
+            continue
+        box_lb, box_ub = boxes[k, 0], boxes[k, 1]
+        if kind == POSITION:
+            position_bounds(consts[2], consts[3], q, dt, box_lb, box_ub)
+        else:
+            for i in range(n):
+                box_lb[i] = -consts[4, i]
+                box_ub[i] = consts[4, i]
+        if not has_box:
+            lb[:] = box_lb
+            ub[:] = box_ub
+            has_box = True
+        else:
+            for i in range(n):
+                low, high = lb[i], ub[i]
+                lb[i] = _np_min(_np_max(low, box_lb[i]), box_ub[i])
+                ub[i] = _np_min(_np_max(high, box_lb[i]), box_ub[i])
+    finite = True
+    if has_box:
+        for i in range(n):
+            finite = finite and lb[i] == lb[i] and ub[i] == ub[i]
+    for r in range(rows):
+        finite = finite and h[r] == h[r]
+        for j in range(n):
+            finite = finite and np.isfinite(G[r, j])
+    return has_box, rows, finite
+
+
+@jit
+def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, consts, tip_jac, jw, support, q, error,
+                    point, normal, link, clearance, dt, out, x, sense, blocks,
+                    settings, quadprog):  # pragma: no cover - compiled
+    """Assemble Eq. (19) and solve it with DAQP: ``(exit flag, inequality rows)``.
+
+    ``out`` holds, in order: H (n x n), c, the folded lb and ub, each limit's box (L x 2 x n),
+    G (p x n, p = pairs), h (p), and DAQP's work space; ``x`` receives the answer. The exit flag
+    is :data:`NON_FINITE` when a bound or row is not finite (nothing is solved then).
+    """
+    n = q.size
+    L = limit_kinds.size
+    p = clearance.size
+    at = 0
+    H = out[at:at + n * n].reshape((n, n))
+    at += n * n
+    c = out[at:at + n]
+    lb = out[at + n:at + 2 * n]
+    ub = out[at + 2 * n:at + 3 * n]
+    at += 3 * n
+    boxes = out[at:at + 2 * n * L].reshape((L, 2, n))
+    at += 2 * n * L
+    G = out[at:at + p * n].reshape((p, n))
+    h = out[at + p * n:at + p * n + p]
+    at += p * n + p
+    work = out[at:]
+    _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+               point, normal, link, clearance, H, c)
+    has_box, rows, finite = _constraints(limit_kinds, fparams, form, consts, dt, jw, support, q,
+                                         point, normal, link, clearance, boxes, lb, ub, G, h)
+    if not finite:
+        return NON_FINITE, rows
+    ms = n if has_box else 0
+    flag = daqp_kernel(quadprog, H, c, G[:rows], h[:rows], lb[:ms], ub[:ms], x, work, sense[:ms + rows],
+                       blocks, blocks.view(np.int32), settings)
+    return flag, rows
+
+
+@jit
+def fused_closed_form_kernel(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+                             point, normal, link, clearance, H, c, x, work, ints, uplo, potrf,
+                             gesv):  # pragma: no cover - compiled
+    """Assemble Eq. (19) and solve it in closed form, Eq. (22): :func:`closed_form_kernel`'s status."""
+    _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+               point, normal, link, clearance, H, c)
+    return closed_form_kernel(H, c, x, work, ints, uplo, potrf, gesv)
+
+
+class FusedConstraints:
+    """The constraints of one fused solve, read as :class:`~fps_qp.limits.base.QpConstraints`
+    is (``lb``, ``ub``, ``G``, ``h``, ``boxes``, ``row_owner``), built from the call's buffer
+    on first read: most ticks never ask."""
+
+    __slots__ = ("_out", "_n", "_kinds", "_pairs", "_rows", "_damper", "_built")
+
+    def __init__(self, out: np.ndarray, n: int, limit_kinds: np.ndarray, pairs: int, rows: int,
+                 damper: int) -> None:
+        self._out, self._n, self._kinds, self._pairs, self._rows, self._damper = out, n, limit_kinds, pairs, rows, damper
+        self._built: QpConstraints | None = None
+
+    def constraints(self) -> QpConstraints:
+        """The same :class:`QpConstraints` that ``gather_constraints`` returns."""
+        if self._built is None:
+            out, n, kinds, rows = self._out, self._n, self._kinds, self._rows
+            at = n * n + n
+            boxes = [(k, Bounds(out[at + 2 * n * (k + 1):at + 2 * n * (k + 1) + n],
+                                out[at + 2 * n * (k + 1) + n:at + 2 * n * (k + 2)]))
+                     for k in range(kinds.size) if kinds[k] != DAMPER]
+            lb, ub = (out[at:at + n], out[at + n:at + 2 * n]) if boxes else (None, None)
+            at += 2 * n + 2 * n * kinds.size
+            G = out[at:at + rows * n].reshape(rows, n) if rows else None
+            h = out[at + self._pairs * n:at + self._pairs * n + rows] if rows else None
+            self._built = QpConstraints(lb, ub, G, h, boxes, [self._damper] * rows)
+        return self._built
+
+    lb = property(lambda self: self.constraints().lb)
+    ub = property(lambda self: self.constraints().ub)
+    G = property(lambda self: self.constraints().G)
+    h = property(lambda self: self.constraints().h)
+    boxes = property(lambda self: self.constraints().boxes)
+    row_owner = property(lambda self: self.constraints().row_owner)
+
+
+class FusedQp:
+    """:func:`fused_qp_kernel` (DAQP) or :func:`fused_closed_form_kernel` for one list of
+    built-in tasks and limits (see the module).
+
+    Build it with :meth:`of`, which says None for a list it cannot take. The tasks' and
+    limits' scalar settings and the weights are read every tick; their arrays (the joint
+    limits, the axes' length) when it is built, and it checks they are still the same arrays.
+    """
+
+    NON_FINITE = NON_FINITE
+
+    def __init__(self, tasks, limits, direct, n: int) -> None:
+        self.tasks, self.limits, self._direct, self.n = tuple(tasks), tuple(limits), direct, n
+        self._lapack = lapack() if direct is None else None
+        self.kinds = np.array([TASK_KINDS[type(t)] for t in tasks], dtype=np.int64)
+        self.limit_kinds = np.array([LIMIT_KINDS[type(limit)] for limit in limits], dtype=np.int64)
+        self._primary = next(t for t in tasks if type(t) is EndEffectorTask)
+        self._obstacle = next((t for t in tasks if type(t) is ObstacleTask), None)
+        self._joint_limit = next((t for t in tasks if type(t) is JointLimitTask), None)
+        self._damper_index = next((k for k, limit in enumerate(limits) if type(limit) is ObstacleDamper), -1)
+        self._damper = limits[self._damper_index] if self._damper_index >= 0 else None
+        self._position = next((limit for limit in limits if type(limit) is JointPositionLimit), None)
+        self._velocity = next((limit for limit in limits if type(limit) is JointVelocityLimit), None)
+        self._arrays = self._array_sources()
+        self.consts = np.zeros((5, n))
+        for row, array in enumerate(self._arrays):
+            if array is not None:
+                self.consts[row] = array
+        self.weights = np.empty(len(tasks))
+        self.fparams = np.zeros(_F_SIZE)
+
+    @classmethod
+    def of(cls, tasks, limits, direct, n: int, closed_form: bool = False) -> "FusedQp | None":
+        """A fused solve of these tasks and limits, or None when one is not a built-in the
+        kernel knows (a subclass, a pose task), or two share a kind; through ``direct``
+        (DAQP's C solver), or in closed form (no limits then), or None when neither applies."""
+        if not tasks or (closed_form and limits) or (not closed_form and direct is None) or not COMPILED:
+            return None
+        kinds = [TASK_KINDS.get(type(t)) for t in tasks]
+        limit_kinds = [LIMIT_KINDS.get(type(limit)) for limit in limits]
+        if None in kinds or None in limit_kinds or len(set(kinds)) < len(kinds) or \
+                len(set(limit_kinds)) < len(limit_kinds) or PRIMARY not in kinds:
+            return None
+        primary = tasks[kinds.index(PRIMARY)]
+        if primary.space.kind == "pose" or primary.axes.size != len(primary.space.rows):
+            return None
+        return cls(tasks, limits, None if closed_form else direct, n)
+
+    def _array_sources(self) -> tuple:
+        """The arrays copied into ``consts``: joint-limit task bounds, position limit
+        bounds, speed limit (None where there is no such task or limit)."""
+        jl, pos, vel = self._joint_limit, self._position, self._velocity
+        return (None if jl is None else jl.lower, None if jl is None else jl.upper,
+                None if pos is None else pos.lower, None if pos is None else pos.upper,
+                None if vel is None else vel.max_speed)
+
+    def fits(self, tasks, limits) -> bool:
+        """Whether this is still the solve of ``tasks`` and ``limits`` (the same objects, the
+        same arrays). A tuple compares its items by identity first, so the first two tests
+        never call a task's ``==``; the arrays are compared by identity only."""
+        return (tuple(tasks) == self.tasks and tuple(limits) == self.limits
+                and all(map(operator.is_, self._array_sources(), self._arrays)))
+
+    def solve(self, tick) -> tuple[np.ndarray, int, FusedConstraints | None]:
+        """``(qdot, exit flag, constraints)`` of this tick (the flag is DAQP's, or
+        :data:`NON_FINITE`)."""
+        state, pairs, n = tick.state, tick.pairs, self.n
+        weights, f = self.weights, self.fparams
+        for k, task in enumerate(self.tasks):
+            weights[k] = task.weight
+        primary = self._primary
+        f[0], f[1] = primary.gain, primary.max_tip_speed
+        if self._obstacle is not None:
+            f[2] = self._obstacle.influence
+        if self._joint_limit is not None:
+            f[3] = self._joint_limit.margin
+        damper, form = self._damper, 0
+        if damper is not None:
+            f[4], f[5], f[6], f[7], f[8] = damper.gain, damper.safety_distance, damper.influence, damper.dt_ref, damper.speed
+            form = 1 if damper.form == "neo" else 0
+        link = pairs.link if pairs.link.dtype == np.int64 else pairs.link.astype(np.int64)
+        if self._direct is None:
+            return self._solve_closed_form(state, pairs, link, form)
+        p = len(pairs)
+        L = self.limit_kinds.size
+        m = (n if L else 0) + p
+        out = np.empty(n * n + 3 * n + 2 * n * L + p * n + p + n + 3 * m)
+        x = np.empty(n)
+        direct = self._direct
+        sense = direct.sense(m)
+        flag, rows = fused_qp_kernel(self.kinds, weights, f, form, primary.axes, self.limit_kinds, self.consts,
+                                     state.tip_jacobian, state.jacobian_world, state.support, state.q,
+                                     primary.error(state), pairs.point, pairs.normal, link, pairs.clearance,
+                                     float(tick.dt), out, x, sense, direct.blocks, direct.settings_address,
+                                     direct.address)
+        constraints = FusedConstraints(out, n, self.limit_kinds, p, rows, self._damper_index) if L else None
+        return x, int(flag), constraints
+
+    def _solve_closed_form(self, state, pairs, link, form) -> tuple[np.ndarray, int, None]:
+        n = self.n
+        H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
+        potrf, gesv, uplo = self._lapack
+        status = fused_closed_form_kernel(self.kinds, self.weights, self.fparams, self._primary.axes, self.consts,
+                                          state.tip_jacobian, state.jacobian_world, state.support, state.q,
+                                          self._primary.error(state), pairs.point, pairs.normal, link,
+                                          pairs.clearance, H, c, x, np.empty(2 * n * n),
+                                          np.zeros(n + 5, dtype=np.int32), uplo, potrf, gesv)
+        raise_for(int(status))
+        return x, 1, None
