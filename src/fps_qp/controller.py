@@ -24,7 +24,7 @@ the error's direction of most negative curvature, for every method (:mod:`fps_qp
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
@@ -52,12 +52,16 @@ class Evaluation:
 
     state: KinematicState
     pairs: ObstaclePairs
+    _min_clearance: float | None = field(default=math.nan, init=False, repr=False)
 
     @property
     def min_clearance_m(self) -> float | None:
-        """Smallest link-obstacle clearance [m]; None without obstacles."""
-        # np.minimum.reduce: ndarray.min without its Python wrapper (the same value)
-        return float(np.minimum.reduce(self.pairs.clearance)) if len(self.pairs) else None
+        """Smallest link-obstacle clearance [m]; None without obstacles (worked out once)."""
+        value = self._min_clearance
+        if value is not None and value != value:    # NaN: not yet
+            # np.minimum.reduce: ndarray.min without its Python wrapper (the same value)
+            value = self._min_clearance = float(np.minimum.reduce(self.pairs.clearance)) if len(self.pairs) else None
+        return value
 
 
 class Step:
@@ -272,7 +276,8 @@ class Controller:
             return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached, fault, pose=pose)
         self.ticks += 1
         there = self.evaluate(q_next)
-        fault = configuration_faults(self.robot, there.state, there.pairs, self.self_collision)
+        fault = configuration_faults(self.robot, there.state, there.pairs, self.self_collision,
+                                     there.min_clearance_m)
         if fault is not None:
             fault = (fault[0], f"{fault[1]} at iteration {self.ticks}")
         return Step(qdot, q_next, error, distance, there, reached, fault, True, self._active_of(tick, qdot), pose)
@@ -361,7 +366,9 @@ class Controller:
     def _solve(self, tick: Tick) -> tuple[np.ndarray, tuple[str, str] | None]:
         """``(qdot, fault)``: numerical failures of the method become ``solver_failed``."""
         try:
-            qdot = np.asarray(self.method.step(tick, self.tasks, self.limits), dtype=float)
+            qdot = self.method.step(tick, self.tasks, self.limits)
+            if type(qdot) is not np.ndarray or qdot.dtype != _FLOAT:
+                qdot = np.asarray(qdot, dtype=float)
         except NoSolutionFound as err:
             from .infeasibility import explain_infeasibility
 
@@ -375,7 +382,7 @@ class Controller:
         except (np.linalg.LinAlgError, ArithmeticError) as err:
             err = NoSolutionFound(self.method.solver_name, f"{type(err).__name__}: {err}")
             return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
-        if qdot.shape != (tick.n,):
+        if qdot.shape != self._q_shape:
             err = NoSolutionFound(self.method.solver_name,
                                   f"the joint velocity has shape {qdot.shape}, expected ({tick.n},)")
             return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
@@ -408,6 +415,6 @@ def _finite_vector(value: Sequence[float], size: int, name: str) -> np.ndarray:
     vector = np.array(value, dtype=float).reshape(-1)
     if vector.size != size:
         raise ValueError(f"{name}: needs {size} values, got {vector.size}")
-    if not np.all(np.isfinite(vector)):
+    if not math.isfinite(_add_reduce(vector * 0.0)):     # 0 for every finite value, NaN else
         raise ValueError(f"{name}: must be finite, got {vector.tolist()}")
     return vector

@@ -6,6 +6,7 @@ checks the start with it too (``start_in_collision``).
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -39,16 +40,22 @@ def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
 
 
 def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
-                         check_self: bool = True) -> tuple[str, str] | None:
+                         check_self: bool = True, min_clearance: float | None = math.nan) -> tuple[str, str] | None:
     """``(reason_code, reason)`` if the configuration collides, else None.
 
     Self-collision: two non-adjacent links whose segments touch. Zero-length links (joints
     that share an origin, as a Panda's 1-2 and 5-6) are merged away first, so that links
     meeting at one joint count as adjacent.
+
+    Args:
+        min_clearance: The pairs' smallest clearance [m] when the caller has it (None: no
+            pairs; NaN, the default: not known), so that a clear configuration is not
+            searched again.
     """
-    fault = _obstacle_fault(pairs)
-    if fault is not None:
-        return fault
+    if min_clearance is not None and not min_clearance >= 0:
+        fault = _obstacle_fault(pairs)
+        if fault is not None:
+            return fault
     if check_self and robot.n >= 3:
         solid = robot.solid_links
         starts, ends = robot.solid_link_ends

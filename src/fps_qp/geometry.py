@@ -284,6 +284,7 @@ def link_obstacle_pairs(state: KinematicState, scene: Scene,
 # whole, so that a thread never reads the centres of one scene with the radii of another.
 _SCENE_CACHE: tuple = (None, np.zeros((0, 5)))
 _PAIR_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+_ZEROS: dict[int, np.ndarray] = {}     # read-only zero radii per link count
 
 
 def _scene_array(scene: Scene) -> np.ndarray:
@@ -308,7 +309,11 @@ def _scene_array(scene: Scene) -> np.ndarray:
 def _link_radii(link_radii: np.ndarray | None, n: int) -> np.ndarray:
     """``link_radii`` as a contiguous float array of shape (n,) (zeros for None)."""
     if link_radii is None:
-        return np.zeros(n)
+        zeros = _ZEROS.get(n)
+        if zeros is None:
+            zeros = _ZEROS[n] = np.zeros(n)
+            zeros.setflags(write=False)
+        return zeros
     if isinstance(link_radii, np.ndarray) and link_radii.shape == (n,) and link_radii.dtype == np.float64 \
             and link_radii.flags.c_contiguous:
         return link_radii

@@ -195,9 +195,9 @@ class TaskSpace:
         """``K e`` clipped to ``max_speed`` [m/s] (and, for a pose, its angular part to
         ``max_angular_speed`` [rad/s], separately)."""
         if self.kind != "pose":
-            from .tasks.primary import commanded_kernel   # compiled; imported on first use
+            from .tasks.primary import commanded   # compiled; imported on first use
 
-            return commanded_kernel(np.ascontiguousarray(error, dtype=float), float(gain), float(max_speed))
+            return commanded(np.ascontiguousarray(error, dtype=float), float(gain), float(max_speed))
         xdot = gain * error
         for part, limit in ((slice(0, 3), max_speed), (slice(3, 6), self.max_angular_speed)):
             speed = math.sqrt(xdot[part].dot(xdot[part]))
@@ -214,7 +214,7 @@ class TaskSpace:
         out = np.zeros(self.dim)
         if 0 < wp < len(path) - 1:
             seg = path[wp, :len(self.rows)] - path[wp - 1, :len(self.rows)]
-            length = float(np.linalg.norm(seg))
+            length = math.sqrt(seg.dot(seg))      # np.linalg.norm's own sum, without its wrapper
             if length > 0:
                 out[:len(self.rows)] = seg * (path_speed / length)
         out.setflags(write=False)

@@ -127,13 +127,24 @@ def problems(seed: int, count: int):
 
 
 def assert_same(got, expected, problem) -> None:
+    """The same exit flag and, when solved, the same x bit for bit (a zero's sign included)."""
     (x, flag), (x_ref, flag_ref) = got, expected
     assert flag == flag_ref, (flag, flag_ref, problem)
     if flag_ref > 0:
-        assert np.array_equal(x, x_ref), (x - x_ref, problem)
+        x, x_ref = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(x_ref, dtype=float)
+        assert x.shape == x_ref.shape and np.array_equal(x.view(np.int64), x_ref.view(np.int64)), \
+            (x, x_ref, x - x_ref, problem)
 
 
 # -- bit identity ----------------------------------------------------------------------------
+
+def test_assert_same_tells_the_sign_of_zero() -> None:
+    assert_same((np.array([0.0, -0.0]), 1), (np.array([0.0, -0.0]), 1), None)
+    with pytest.raises(AssertionError):
+        assert_same((np.array([0.0, 0.0]), 1), (np.array([0.0, -0.0]), 1), None)
+    with pytest.raises(AssertionError):
+        assert_same((np.array([np.nan]), 1), (np.array([1.0]), 1), None)
+
 
 def test_random_problems_match_daqp_solve() -> None:
     direct = direct_daqp()
@@ -173,8 +184,8 @@ def test_no_constraints_at_all_is_the_unconstrained_minimum() -> None:
     rng = np.random.default_rng(3)
     H, c, *_ = random_problem(rng, 6, 0, "none")
     x, flag = direct.solve(H, c, None, None, None, None)
-    assert flag == reference(H, c, None, None, None, None, **PROFILE)[1] == 1
-    assert np.array_equal(x, reference(H, c, None, None, None, None, **PROFILE)[0])
+    assert flag == 1
+    assert_same((x, flag), reference(H, c, None, None, None, None, **PROFILE), None)
     np.testing.assert_allclose(x, np.linalg.solve(H, c), rtol=1e-9)
 
 
@@ -212,13 +223,18 @@ def test_projection_keeps_the_sign_of_zero_as_numpy_does() -> None:
     assert np.array_equal(np.signbit(x), np.signbit(x_ref)), (x, x_ref)
 
 
+def _ctypes_call3(address, a, b, c) -> None:
+    """``void f(void*, void*, void*)`` at ``address``, through ctypes (as the interpreted kernel calls it)."""
+    ctypes.CFUNCTYPE(None, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64)(address)(a, b, c)
+
+
 def test_interpreted_kernel_matches_daqp_solve(monkeypatch) -> None:
     # The kernel's own Python source, calling daqp_quadprog through ctypes: the same answers
     # (and the path a build without numba would take if it loaded the direct solver).
     if INSTALLED not in LAYOUTS:
         pytest.skip(f"daqp {INSTALLED} has no known struct layout")
     monkeypatch.setattr(daqp_direct, "daqp_kernel", interpreted(daqp_direct.daqp_kernel))
-    monkeypatch.setattr(daqp_direct, "_call", daqp_direct._call_python)
+    monkeypatch.setattr(daqp_direct, "call3", _ctypes_call3)
     direct = DirectDaqp(ctypes.CDLL(daqp.__file__), PROFILE)
     for problem in problems(seed=2, count=40):
         assert_same(direct.solve(*problem), reference(*problem, **PROFILE), problem)
@@ -342,7 +358,7 @@ def test_wln_step_matches_solve_qp_and_the_fallback(arm5, monkeypatch) -> None:
     for step, tasks, limits in cases:
         method = WeightedLeastNorm(profile)
         qdot = method.step(step.tick, tasks, limits)
-        assert method._warm._direct is not None or not COMPILED or INSTALLED not in LAYOUTS
+        assert method._warm.direct is not None or not COMPILED or INSTALLED not in LAYOUTS
         cold = WeightedLeastNorm(dataclasses.replace(profile, warm=False)).step(step.tick, tasks, limits)
         assert np.linalg.norm(qdot - cold) <= profile.agreement_rtol * np.linalg.norm(cold), (qdot, cold)
         cons = method.last_constraints
@@ -354,7 +370,7 @@ def test_wln_step_matches_solve_qp_and_the_fallback(arm5, monkeypatch) -> None:
     for (step, tasks, limits), qdot in zip(cases, direct_steps):
         method = WeightedLeastNorm(profile)
         fallback = method.step(step.tick, tasks, limits)
-        assert method._warm._direct is None and not method._warm.projects
+        assert method._warm.direct is None and not method._warm.projects
         assert np.array_equal(fallback, qdot), (fallback, qdot)
         assert np.array_equal(np.signbit(fallback), np.signbit(qdot))
 
@@ -384,13 +400,13 @@ def test_unknown_layout_falls_back_to_daqp_solve(monkeypatch) -> None:
     without_direct(monkeypatch)
     assert load_direct_daqp(PROFILE) is None
     warm = DaqpWarm(PROFILE)
-    assert warm._direct is None and not warm.projects
+    assert warm.direct is None and not warm.projects
     rng = np.random.default_rng(9)
     for n, k, box in [(5, 0, "both"), (5, 2, "both"), (6, 3, "none"), (4, 2, "upper"), (5, 0, "both")]:
         problem = random_problem(rng, n, k, box)
         x_ref, flag = reference(*problem, project=False, **PROFILE)
         assert flag == 1
-        assert np.array_equal(warm.solve(*problem), x_ref)
+        assert_same((warm.solve(*problem), 1), (x_ref, flag), problem)
     with pytest.raises(NoSolutionFound):
         warm.solve(*random_problem(rng, 4, 2, "both", infeasible=True))
     monkeypatch.undo()

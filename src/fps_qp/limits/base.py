@@ -168,10 +168,10 @@ def active_constraints(limits: Sequence[Limit], tick: Tick, constraints: QpConst
     lb, ub = constraints.lb, constraints.ub
     if lb is not None:
         lb_owner, ub_owner = _owners(constraints.boxes)
-        for i in range(qdot.size):
-            if qdot[i] <= lb[i] + ACTIVE_RTOL * max(1.0, abs(lb[i])):
+        for i in range(qdot.size):   # an infinite bound (a continuous joint) is never active
+            if math.isfinite(lb[i]) and qdot[i] <= lb[i] + ACTIVE_RTOL * max(1.0, abs(lb[i])):
                 names.append(limits[int(lb_owner[i])].bound_name(i, "lower"))
-            elif qdot[i] >= ub[i] - ACTIVE_RTOL * max(1.0, abs(ub[i])):
+            elif math.isfinite(ub[i]) and qdot[i] >= ub[i] - ACTIVE_RTOL * max(1.0, abs(ub[i])):
                 names.append(limits[int(ub_owner[i])].bound_name(i, "upper"))
     if constraints.G is not None:
         slack = constraints.h - constraints.G @ qdot

@@ -27,6 +27,11 @@ def _names(names: Sequence[str] | None, n: int) -> list[str]:
     return list(names) if names is not None else [f"joint{i + 1}" for i in range(n)]
 
 
+def _name(names: list[str], joint: int) -> str:
+    """Joint ``joint``'s name (``joint<k>`` past the list: limits given as one scalar for all)."""
+    return names[joint] if joint < len(names) else f"joint{joint + 1}"
+
+
 class JointPositionLimit(Limit):
     """``(q_min - q)/dt <= qdot <= (q_max - q)/dt``: one explicit Euler step never leaves
     the limits (a continuous joint's infinite limits give an infinite bound).
@@ -52,7 +57,7 @@ class JointPositionLimit(Limit):
         return Bounds(lb, ub)
 
     def bound_name(self, joint: int, side: str) -> str:
-        return f"{self.joint_names[joint]} {side}"
+        return f"{_name(self.joint_names, joint)} {side}"
 
 
 class JointVelocityLimit(Limit):
@@ -74,4 +79,4 @@ class JointVelocityLimit(Limit):
         return Bounds(-self.max_speed, self.max_speed.copy())
 
     def bound_name(self, joint: int, side: str) -> str:
-        return f"{self.joint_names[joint]} velocity"
+        return f"{_name(self.joint_names, joint)} velocity"

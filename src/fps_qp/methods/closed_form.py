@@ -13,6 +13,7 @@ import numpy as np
 from ..compiled import jit
 from ..errors import NoSolutionFound
 from ..native import call5, call8, lapack_address
+from .solvers import CLOSED_FORM
 
 __all__ = ["NOT_POSITIVE_DEFINITE", "SINGULAR_RCOND", "closed_form_kernel", "lapack", "raise_for", "solve_closed_form"]
 
@@ -86,14 +87,13 @@ def solve_closed_form(H: np.ndarray, c: np.ndarray) -> np.ndarray:
     x = np.empty(n)
     status = closed_form_kernel(np.ascontiguousarray(H, dtype=float), np.ascontiguousarray(c, dtype=float), x,
                                 np.empty(2 * n * n), np.zeros(n + 5, dtype=np.int32), uplo, potrf, gesv)
-    raise_for(status)
+    if status:
+        raise_for(int(status))
     return x
 
 
 def raise_for(status: int) -> None:
     """:class:`NoSolutionFound` for a :func:`closed_form_kernel` status other than 0."""
-    from .solvers import CLOSED_FORM
-
     if status == NOT_POSITIVE_DEFINITE:
         raise NoSolutionFound(CLOSED_FORM, "H is singular (not positive definite); raise weights.damping")
     if status != 0:

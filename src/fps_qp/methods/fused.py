@@ -4,14 +4,14 @@
 terms one by one, gathers the limits' boxes and rows, and calls the warm solver: with four
 tasks and a box that is a dozen Python calls and two dozen small numpy operations per tick,
 most of a 3-D step. When every task and limit is one of the built-in classes below (not a
-subclass: its kernel is known) and DAQP's C solver is at hand
-(:mod:`~fps_qp.methods.daqp_direct`), :class:`FusedQp` runs the same kernels in one call:
-each task's term (``primary_terms``, ``obstacle_terms``, ``joint_limit_terms``,
+subclass: its kernel is known), :class:`FusedQp` runs the same kernels in one call: each
+task's term (``primary_terms``, ``obstacle_terms``, ``joint_limit_terms``,
 ``damping_terms``), each limit's box or rows (``position_bounds``, the damper's rule on
 ``rows_kernel``), the boxes folded as :func:`~fps_qp.limits.base.gather_constraints` folds
-them, then ``daqp_quadprog``: the same operations in the same order, so the step is the
-general path's bit for bit (``tests/core/test_fused.py``). A task of one's own, a pose task,
-the self-collision pairs, the closed form or another backend take the general path.
+them, then DAQP's C solver (:mod:`~fps_qp.methods.daqp_direct`) or, in closed form, the
+LAPACK kernel of :mod:`~fps_qp.methods.closed_form`: the same operations in the same order,
+so the step is the general path's bit for bit (``tests/core/test_fused.py``). A task of
+one's own, a pose task, the self-collision pairs or another backend take the general path.
 
 The constraints of the solve (``Step.active``, the singular escape) are built from the
 call's buffer only when someone reads them (:class:`FusedConstraints`).
@@ -64,7 +64,7 @@ def _np_min(a, b):  # pragma: no cover - compiled
 
 
 @jit
-def _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+def _objective(kinds, weights, fparams, axes, jl_lower, jl_upper, tip_jac, jw, support, q, error,
                point, normal, link, clearance, H, c):  # pragma: no cover - compiled
     """Every task's term into ``H``, ``c`` (zeroed), in list order (assemble_objective)."""
     H[:, :] = 0.0
@@ -78,7 +78,7 @@ def _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, e
             if clearance.size:
                 obstacle_terms(jw, support, point, normal, link, clearance, weight, fparams[2], H)
         elif kind == JOINT_LIMIT:
-            joint_limit_terms(q, consts[0], consts[1], fparams[3], weight, H)
+            joint_limit_terms(q, jl_lower, jl_upper, fparams[3], weight, H)
         else:
             damping_terms(weight, H)
 
@@ -112,10 +112,11 @@ def _damper_rows(fparams, form, dt, jw, support, point, normal, link, clearance,
 
 
 @jit
-def _constraints(limit_kinds, fparams, form, consts, dt, jw, support, q, point, normal, link, clearance,
-                 boxes, lb, ub, G, h):  # pragma: no cover - compiled
+def _constraints(limit_kinds, fparams, form, lower, upper, max_speed, dt, jw, support, q, point, normal, link,
+                 clearance, boxes, lb, ub, G, h):  # pragma: no cover - compiled
     """Every limit's box or rows, the boxes folded in list order (gather_constraints):
-    ``(has a box, rows, finite)``."""
+    ``(has a box, rows, plain)``; not ``plain`` when a bound is NaN or a row holds a value
+    that is not finite or near the float range (gather_constraints' sums then decide)."""
     n = q.size
     has_box = False
     rows = 0
@@ -127,11 +128,11 @@ def _constraints(limit_kinds, fparams, form, consts, dt, jw, support, q, point, 
             continue
         box_lb, box_ub = boxes[k, 0], boxes[k, 1]
         if kind == POSITION:
-            position_bounds(consts[2], consts[3], q, dt, box_lb, box_ub)
+            position_bounds(lower, upper, q, dt, box_lb, box_ub)
         else:
             for i in range(n):
-                box_lb[i] = -consts[4, i]
-                box_ub[i] = consts[4, i]
+                box_lb[i] = -max_speed[i]
+                box_ub[i] = max_speed[i]
         if not has_box:
             lb[:] = box_lb
             ub[:] = box_ub
@@ -141,27 +142,30 @@ def _constraints(limit_kinds, fparams, form, consts, dt, jw, support, q, point, 
                 low, high = lb[i], ub[i]
                 lb[i] = _np_min(_np_max(low, box_lb[i]), box_ub[i])
                 ub[i] = _np_min(_np_max(high, box_lb[i]), box_ub[i])
-    finite = True
+    plain = True
     if has_box:
         for i in range(n):
-            finite = finite and lb[i] == lb[i] and ub[i] == ub[i]
+            plain = plain and lb[i] == lb[i] and ub[i] == ub[i]
     for r in range(rows):
-        finite = finite and h[r] == h[r]
+        plain = plain and abs(h[r]) < 1e300
         for j in range(n):
-            finite = finite and np.isfinite(G[r, j])
-    return has_box, rows, finite
+            plain = plain and abs(G[r, j]) < 1e300
+    return has_box, rows, plain
 
 
 @jit
-def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, consts, tip_jac, jw, support, q, error,
+def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, arrays, tip_jac, jw, support, q, error,
                     point, normal, link, clearance, dt, out, x, sense, blocks,
                     settings, quadprog):  # pragma: no cover - compiled
     """Assemble Eq. (19) and solve it with DAQP: ``(exit flag, inequality rows)``.
 
     ``out`` holds, in order: H (n x n), c, the folded lb and ub, each limit's box (L x 2 x n),
     G (p x n, p = pairs), h (p), and DAQP's work space; ``x`` receives the answer. The exit flag
-    is :data:`NON_FINITE` when a bound or row is not finite (nothing is solved then).
+    is :data:`NON_FINITE` when a bound or row is not plain (nothing is solved then; the
+    general path decides). ``arrays``: the joint-limit task's bounds, the position limit's
+    bounds and the speed limit (the objects' own arrays, read each call).
     """
+    jl_lower, jl_upper, lower, upper, max_speed = arrays
     n = q.size
     L = limit_kinds.size
     p = clearance.size
@@ -178,11 +182,11 @@ def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, consts, ti
     h = out[at + p * n:at + p * n + p]
     at += p * n + p
     work = out[at:]
-    _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+    _objective(kinds, weights, fparams, axes, jl_lower, jl_upper, tip_jac, jw, support, q, error,
                point, normal, link, clearance, H, c)
-    has_box, rows, finite = _constraints(limit_kinds, fparams, form, consts, dt, jw, support, q,
-                                         point, normal, link, clearance, boxes, lb, ub, G, h)
-    if not finite:
+    has_box, rows, plain = _constraints(limit_kinds, fparams, form, lower, upper, max_speed, dt, jw, support, q,
+                                        point, normal, link, clearance, boxes, lb, ub, G, h)
+    if not plain:
         return NON_FINITE, rows
     ms = n if has_box else 0
     flag = daqp_kernel(quadprog, H, c, G[:rows], h[:rows], lb[:ms], ub[:ms], x, work, sense[:ms + rows],
@@ -191,13 +195,19 @@ def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, consts, ti
 
 
 @jit
-def fused_closed_form_kernel(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+def fused_closed_form_kernel(kinds, weights, fparams, axes, arrays, tip_jac, jw, support, q, error,
                              point, normal, link, clearance, H, c, x, work, ints, uplo, potrf,
                              gesv):  # pragma: no cover - compiled
     """Assemble Eq. (19) and solve it in closed form, Eq. (22): :func:`closed_form_kernel`'s status."""
-    _objective(kinds, weights, fparams, axes, consts, tip_jac, jw, support, q, error,
+    _objective(kinds, weights, fparams, axes, arrays[0], arrays[1], tip_jac, jw, support, q, error,
                point, normal, link, clearance, H, c)
     return closed_form_kernel(H, c, x, work, ints, uplo, potrf, gesv)
+
+
+def _plain_vector(array, n: int) -> bool:
+    """A C-ordered float64 array of shape (n,): what the kernel indexes without checks."""
+    return type(array) is np.ndarray and array.shape == (n,) and array.dtype == np.float64 and \
+        array.flags.c_contiguous
 
 
 class FusedConstraints:
@@ -258,11 +268,11 @@ class FusedQp:
         self._damper = limits[self._damper_index] if self._damper_index >= 0 else None
         self._position = next((limit for limit in limits if type(limit) is JointPositionLimit), None)
         self._velocity = next((limit for limit in limits if type(limit) is JointVelocityLimit), None)
-        self._arrays = self._array_sources()
-        self.consts = np.zeros((5, n))
-        for row, array in enumerate(self._arrays):
-            if array is not None:
-                self.consts[row] = array
+        self._sources = self._array_sources()
+        unused = np.zeros(n)
+        #: What the kernel reads of the tasks' and limits' arrays: the objects' own arrays (a
+        #: change in place is seen at the next tick; a new array makes a new plan).
+        self.arrays = tuple(unused if a is None else a for a in self._sources)
         self.weights = np.empty(len(tasks))
         self.fparams = np.zeros(_F_SIZE)
 
@@ -281,11 +291,14 @@ class FusedQp:
         primary = tasks[kinds.index(PRIMARY)]
         if primary.space.kind == "pose" or primary.axes.size != len(primary.space.rows):
             return None
-        return cls(tasks, limits, None if closed_form else direct, n)
+        fused = cls(tasks, limits, None if closed_form else direct, n)
+        if not all(_plain_vector(a, n) for a in fused.arrays) or not _plain_vector(primary.axes, primary.axes.size):
+            return None     # limits to broadcast, another dtype: numpy's rules, the general path
+        return fused
 
     def _array_sources(self) -> tuple:
-        """The arrays copied into ``consts``: joint-limit task bounds, position limit
-        bounds, speed limit (None where there is no such task or limit)."""
+        """The arrays the kernel reads: joint-limit task bounds, position limit bounds,
+        speed limit (None where there is no such task or limit)."""
         jl, pos, vel = self._joint_limit, self._position, self._velocity
         return (None if jl is None else jl.lower, None if jl is None else jl.upper,
                 None if pos is None else pos.lower, None if pos is None else pos.upper,
@@ -296,7 +309,7 @@ class FusedQp:
         same arrays). A tuple compares its items by identity first, so the first two tests
         never call a task's ``==``; the arrays are compared by identity only."""
         return (tuple(tasks) == self.tasks and tuple(limits) == self.limits
-                and all(map(operator.is_, self._array_sources(), self._arrays)))
+                and all(map(operator.is_, self._array_sources(), self._sources)))
 
     def solve(self, tick) -> tuple[np.ndarray, int, FusedConstraints | None]:
         """``(qdot, exit flag, constraints)`` of this tick (the flag is DAQP's, or
@@ -325,7 +338,7 @@ class FusedQp:
         x = np.empty(n)
         direct = self._direct
         sense = direct.sense(m)
-        flag, rows = fused_qp_kernel(self.kinds, weights, f, form, primary.axes, self.limit_kinds, self.consts,
+        flag, rows = fused_qp_kernel(self.kinds, weights, f, form, primary.axes, self.limit_kinds, self.arrays,
                                      state.tip_jacobian, state.jacobian_world, state.support, state.q,
                                      primary.error(state), pairs.point, pairs.normal, link, pairs.clearance,
                                      float(tick.dt), out, x, sense, direct.blocks, direct.settings_address,
@@ -337,10 +350,11 @@ class FusedQp:
         n = self.n
         H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
         potrf, gesv, uplo = self._lapack
-        status = fused_closed_form_kernel(self.kinds, self.weights, self.fparams, self._primary.axes, self.consts,
+        status = fused_closed_form_kernel(self.kinds, self.weights, self.fparams, self._primary.axes, self.arrays,
                                           state.tip_jacobian, state.jacobian_world, state.support, state.q,
                                           self._primary.error(state), pairs.point, pairs.normal, link,
                                           pairs.clearance, H, c, x, np.empty(2 * n * n),
                                           np.zeros(n + 5, dtype=np.int32), uplo, potrf, gesv)
-        raise_for(int(status))
+        if status:
+            raise_for(int(status))
         return x, 1, None

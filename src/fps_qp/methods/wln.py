@@ -30,7 +30,7 @@ class WeightedLeastNorm(Method):
     def __init__(self, profile: SolverProfile | None = None) -> None:
         self.profile = profile
         self._warm = None   # the warm backend (profile.warm), built at the first QP step
-        self._plan: tuple | None = None   # (tasks, limits, FusedQp or None) of the last QP step
+        self._plan: tuple | None = None   # (tasks, limits, FusedQp or None, profile) of the last step
         self.last_constraints: QpConstraints | None = None
 
     @classmethod
@@ -78,17 +78,18 @@ class WeightedLeastNorm(Method):
         """The :class:`~fps_qp.methods.fused.FusedQp` of these tasks and limits, or None
         (another backend, or a task or limit it does not know); decided once per list."""
         plan = self._plan
-        if plan is not None and plan[2] is not None and plan[2].fits(tasks, limits):
-            return plan[2]
-        if plan is not None and plan[2] is None and _same(plan[0], tasks) and _same(plan[1], limits):
-            return None
+        if plan is not None and plan[3] is self.profile:
+            if plan[2] is not None and plan[2].fits(tasks, limits):
+                return plan[2]
+            if plan[2] is None and _same(plan[0], tasks) and _same(plan[1], limits):
+                return None
         fused = None
         if self.profile is None or (self.profile.warm and self.profile.name == "daqp"):
             from .fused import FusedQp
 
             direct = None if self.profile is None else getattr(self._warm_backend(), "direct", None)
             fused = FusedQp.of(list(tasks), list(limits), direct, tick.n, closed_form=self.profile is None)
-        self._plan = (tuple(tasks), tuple(limits), fused)
+        self._plan = (tuple(tasks), tuple(limits), fused, self.profile)
         return fused
 
     def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..compiled import jit
+from ..compiled import COMPILED, jit
 from ..robot import KinematicState
 from ..task_space import TaskSpace
 from .base import Task, Tick
@@ -37,6 +37,15 @@ def commanded_kernel(error, gain, max_speed):  # pragma: no cover - compiled
     xdot = gain * error
     speed = math.sqrt(np.dot(xdot, xdot))   # an overflow gives inf: the clip then scales by 0
     return xdot if speed <= max_speed else xdot * (max_speed / speed)
+
+
+def commanded(error: np.ndarray, gain: float, max_speed: float) -> np.ndarray:
+    """:func:`commanded_kernel`; interpreted, an overflow of the square (a gain near the float
+    range) is as quiet as it is compiled."""
+    if COMPILED:
+        return commanded_kernel(error, gain, max_speed)
+    with np.errstate(over="ignore"):
+        return commanded_kernel(error, gain, max_speed)
 
 
 class EndEffectorTask(Task):
@@ -111,7 +120,7 @@ class EndEffectorTask(Task):
         """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
         if self.space.kind == "pose":
             return self.space.commanded(self.error(state), self.gain, self.max_tip_speed)
-        return commanded_kernel(self.error(state), self.gain, self.max_tip_speed)
+        return commanded(self.error(state), self.gain, self.max_tip_speed)
 
     def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         state = tick.state
