@@ -347,7 +347,9 @@ class Controller:
         """Compile or load every kernel a tick runs, without changing any state, so that a
         machine's first run does not time numba's compilation as IK work."""
         here = self.evaluate(q)
-        self.method.warm_up(Tick(here.state, here.pairs, float(dt)), self.tasks, self.limits)
+        tick = Tick(here.state, here.pairs, float(dt))
+        self.method.warm_up(tick, self.tasks, self.limits)
+        self.singular.warm_up(self, tick)
         self.fault_at(q)
 
     # -- internals ---------------------------------------------------------------------

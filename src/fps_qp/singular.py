@@ -130,6 +130,12 @@ class SingularEscape:
     def reset(self) -> None:
         self.escapes = 0
 
+    @staticmethod
+    def warm_up(controller: "Controller", tick: "Tick") -> None:
+        """Compile or load the check every tick runs (no escape, no state change)."""
+        task = controller.target_task
+        singular_cosine(np.ascontiguousarray(task.jacobian(tick.state)), task.axes, task.error(tick.state))
+
     def resolve(self, controller: "Controller", tick: "Tick", qdot: np.ndarray, error: np.ndarray) -> np.ndarray:
         """``qdot``, or ``qdot`` plus an escape velocity when the error is singular."""
         task = controller.target_task
