@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI runs the property tests on fixed examples (FPS_QP_HYPOTHESIS_PROFILE=ci in .ci/run), so
+# that a fresh machine runs exactly what passed here; a local run keeps exploring at random.
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("FPS_QP_HYPOTHESIS_PROFILE"):
+    settings.load_profile(os.environ["FPS_QP_HYPOTHESIS_PROFILE"])
 
 from fps_qp.geometry import link_obstacle_pairs
 from fps_qp.robot import Robot

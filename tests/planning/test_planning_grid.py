@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, example, given
 from hypothesis import settings as hyp_settings
 from hypothesis import strategies as st
 
@@ -91,12 +93,18 @@ def test_a_workspace_of_the_wrong_dimension_is_refused(ndim: int, workspace: tup
     box=st.booleans(),
 )
 @hyp_settings(max_examples=40, deadline=None)
+@example(ndim=3, h=0.01171875, reach=0.3828125, start=(0.5, 0.0, 0.0), goal=(0.4921875, 0.0, 0.0), box=False)
 def test_cell_count_matches_grid(ndim, h, reach, start, goal, box) -> None:  # type: ignore[no-untyped-def]
     start, goal = np.array(start[:ndim]), np.array(goal[:ndim])
     workspace = (-0.5, 0.4, -0.3, 0.6, -0.2, 0.5)[:2 * ndim] if box else None
     assume(box or reach is not None or max(np.linalg.norm(start), np.linalg.norm(goal)) > 0.05)
     settings = PlannerSettings(resolution=h, max_reach=reach, workspace=workspace)
-    grid = make_grid(settings, start, goal)
+    try:
+        grid = make_grid(settings, start, goal)
+    except ValueError as err:   # e.g. a start and goal beyond the reach crop the box to no cell
+        with pytest.raises(ValueError, match=re.escape(str(err))):
+            grid_cell_count(settings, start, goal)
+        return
     assert grid_cell_count(settings, start, goal) == grid.size
 
 
