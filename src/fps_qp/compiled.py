@@ -55,6 +55,12 @@ def _install_cache_locator(caching) -> None:
         def get_cache_path(self) -> str:
             return self._cache_path
 
+        def get_source_stamp(self):
+            # numba stamps a kernel with its own file only, but a kernel that calls kernels of
+            # other files (the fused solve calls a dozen) holds their machine code too: an edit
+            # there must invalidate it. The stamp is the whole package's.
+            return _package_stamp()
+
         @classmethod
         def from_function(cls, py_func, py_file: str):
             if caching.config.CACHE_DIR or not os.path.exists(py_file):
@@ -76,6 +82,25 @@ def _install_cache_locator(caching) -> None:
     classes = caching.CacheImpl._locator_classes
     if not any(c.__name__ == FpsQpCacheLocator.__name__ for c in classes):
         classes.insert(0, FpsQpCacheLocator)
+
+
+_STAMP: list = []
+
+
+def _package_stamp() -> str:
+    """A digest of every fps_qp source file's path, modification time and size (once per process)."""
+    if not _STAMP:
+        import hashlib
+
+        digest = hashlib.sha1()
+        for folder, _, files in sorted(os.walk(_PACKAGE)):
+            for name in sorted(files):
+                if name.endswith(".py"):
+                    stat = os.stat(os.path.join(folder, name))
+                    digest.update(f"{os.path.relpath(os.path.join(folder, name), _PACKAGE)}:{stat.st_mtime_ns}:"
+                                  f"{stat.st_size};".encode())
+        _STAMP.append(digest.hexdigest())
+    return _STAMP[0]
 
 
 def _numba_njit():

@@ -64,13 +64,15 @@ def _compiled_calls() -> tuple:
 call3, call5, call8 = _compiled_calls() if COMPILED else (_python_call(3), _python_call(5), _python_call(8))
 
 
-def lapack_address(name: str) -> int:
+def lapack_address(name: str, signature: str) -> int:
     """The address of scipy's LAPACK routine ``name`` (``dgesv``, ``dpotrf``...): the
     function behind ``scipy.linalg.cython_lapack.<name>`` (Fortran's convention: every
-    argument by address).
+    argument by address), checked to have the C ``signature`` its caller passes.
 
     Raises:
         KeyError: scipy exports no such routine.
+        ImportError: It has another signature (another int size, say): calling it would
+            corrupt memory.
     """
     from scipy.linalg import cython_lapack
 
@@ -79,4 +81,7 @@ def lapack_address(name: str) -> int:
     get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
     get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
     get_pointer.restype, get_pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
-    return int(get_pointer(capsule, get_name(capsule)))
+    found = get_name(capsule)
+    if found.decode() != signature:
+        raise ImportError(f"scipy's LAPACK {name} has the signature {found.decode()!r}, not {signature!r}")
+    return int(get_pointer(capsule, found))

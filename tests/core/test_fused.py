@@ -743,3 +743,36 @@ def test_damper_rows_of_both_infinities_fail_as_the_general_path_fails() -> None
         expected = outcome(lambda: general_step(tick, controller.tasks, limits))
     assert expected[:2] == ("raised", NonFiniteConstraints)
     assert got == expected
+
+
+# -- the plan's joint count and task axes (the review of issue 12) --------------------------------
+
+@pytest.mark.parametrize("closed_form", [False, True])
+def test_one_method_on_arms_of_another_joint_count_is_the_general_paths(arm5, arm20, closed_form: bool) -> None:
+    """Tasks and limits without per-joint arrays fit any arm: the plan is rebuilt for each
+    joint count (a 5-joint plan on a 20-joint tick wrote past its buffers)."""
+    tasks = [EndEffectorTask(1e5, tolerance=0.005), ObstacleTask(2e6, 0.02), DampingTask(50.0)]
+    limits = [] if closed_form else [ObstacleDamper(0.5, 0.002, 0.03, 0.01)]
+    method = WeightedLeastNorm(None if closed_form else PROFILE)
+    scene = Scene(obstacles=(Obstacle(center=(0.1, 0.05), radius=0.01),), goal=(0.1, 0.1))
+    rng = np.random.default_rng(3)
+    for robot in (arm5, arm20, arm5, arm20):
+        state = robot.state(rng.uniform(-0.5, 0.5, robot.n))
+        tasks[0].set_target(np.array([0.1, 0.1]))
+        tick = Tick(state, link_obstacle_pairs(state, scene), 0.01)
+        qdot = method.step(tick, tasks, limits)
+        assert qdot.shape == (robot.n,) and fused_is_used(method)
+        assert bits(qdot) == bits(general_step(tick, tasks, limits, closed_form)[0])
+
+
+def test_new_task_axes_make_a_new_plan(arm5) -> None:
+    controller = planar_controller()
+    method, tasks, limits = controller.method, controller.tasks, controller.limits
+    tick = near_obstacle_tick(controller)
+    first = method.step(tick, tasks, limits)
+    tasks[0].axes = np.array([1.0, 0.25])              # new axes of the task's size: fused again
+    qdot = method.step(tick, tasks, limits)
+    assert fused_is_used(method) and bits(qdot) == bits(general_step(tick, tasks, limits)[0]) != bits(first)
+    tasks[0].axes = np.array([1.0, 0.25, 4.0])         # one more than the planar task's rows
+    qdot = method.step(tick, tasks, limits)
+    assert not fused_is_used(method) and bits(qdot) == bits(general_step(tick, tasks, limits)[0])

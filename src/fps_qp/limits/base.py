@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 
+from ..compiled import jit
+
 if TYPE_CHECKING:
     from ..tasks.base import Tick
 
@@ -137,10 +139,35 @@ def _raise_non_finite(limits, boxes, blocks, owners) -> None:
     raise NonFiniteConstraints(f"the hard constraints of {getattr(culprit, 'name', 'a limit')} are not finite")
 
 
+@jit
+def np_max(a, b):  # pragma: no cover - compiled
+    """``np.maximum`` of two floats: NaN if either is, the second on a tie (signed zeros)."""
+    return a if a > b or a != a else b
+
+
+@jit
+def np_min(a, b):  # pragma: no cover - compiled
+    """``np.minimum`` of two floats, as :func:`np_max`."""
+    return a if a < b or a != a else b
+
+
+@jit
+def fold_box(lb, ub, box_lb, box_ub):  # pragma: no cover - compiled
+    """The running box ``[lb, ub]`` clipped into ``[box_lb, box_ub]``, in place."""
+    for i in range(lb.size):
+        low, high = lb[i], ub[i]
+        lb[i] = np_min(np_max(low, box_lb[i]), box_ub[i])
+        ub[i] = np_min(np_max(high, box_lb[i]), box_ub[i])
+
+
 def _fold(lb: np.ndarray, ub: np.ndarray, box: Bounds) -> tuple[np.ndarray, np.ndarray]:
-    """The running box clipped into ``box`` (np.minimum(np.maximum(...)) is np.clip without
-    its dispatch cost, NaN included)."""
-    return np.minimum(np.maximum(lb, box.lb), box.ub), np.minimum(np.maximum(ub, box.lb), box.ub)
+    """The running box clipped into ``box``: new arrays (:func:`fold_box`, which the fused
+    solve runs too)."""
+    parts = [np.asarray(a, dtype=float) for a in (lb, ub, box.lb, box.ub)]
+    shape = np.broadcast_shapes(*(a.shape for a in parts))      # numpy's rules, as np.minimum had
+    lb, ub, box_lb, box_ub = (np.array(np.broadcast_to(a, shape)).reshape(-1) for a in parts)
+    fold_box(lb, ub, box_lb, box_ub)
+    return lb.reshape(shape), ub.reshape(shape)
 
 
 def _owners(boxes: list[tuple[int, Bounds]]) -> tuple[np.ndarray, np.ndarray]:

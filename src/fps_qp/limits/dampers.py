@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from ..compiled import jit
 from .base import Constraint, Limit
 
 if TYPE_CHECKING:
@@ -13,6 +16,21 @@ __all__ = ["DAMPER_FORMS", "ObstacleDamper"]
 
 DAMPER_FORMS = ("step", "neo")
 """Valid values of ``controller.damper_form``."""
+
+
+@jit
+def damper_bounds(clearance, safety, influence, gain, dt_ref, speed, neo, dt, h):  # pragma: no cover - compiled
+    """``h = rate (c - d_s)`` for each clearance ``c``: the rule of :class:`ObstacleDamper`
+    (``neo``: rate ``xi / (d_i - d_s)``; ``step``: ``xi / dt_ref``; either held to ``1 / dt``)."""
+    band = influence - safety
+    for r in range(clearance.size):
+        margin = clearance[r] - safety
+        if neo and dt * speed <= band:
+            h[r] = speed * margin / band
+        elif not neo and dt * gain <= dt_ref:
+            h[r] = gain * margin / dt_ref
+        else:
+            h[r] = margin / dt
 
 
 class ObstacleDamper(Limit):
@@ -80,15 +98,10 @@ class ObstacleDamper(Limit):
         if not len(tick.pairs):
             return None
         active = self._active(tick)
-        G = active.rows(tick.state)
-        margin = active.clearance - self.safety_distance
-        if self.form == "neo":
-            band = self.influence - self.safety_distance
-            if tick.dt * self.speed <= band:
-                return Constraint(G, self.speed * margin / band)
-        elif tick.dt * self.gain <= self.dt_ref:
-            return Constraint(G, self.gain * margin / self.dt_ref)
-        return Constraint(G, margin / tick.dt)
+        h = np.empty(len(active))
+        damper_bounds(np.ascontiguousarray(active.clearance, dtype=float), self.safety_distance, self.influence,
+                      self.gain, self.dt_ref, self.speed, self.form == "neo", float(tick.dt), h)
+        return Constraint(active.rows(tick.state), h)
 
     def row_names(self, tick: Tick) -> list[str]:
         if not len(tick.pairs):

@@ -35,8 +35,10 @@ class Method:
 
     name = "method"
     solver_name = "closed-form"
-    #: The constraints of the last QP solve (what ``Step.active`` reads); None for a method
-    #: that solves without them.
+    #: The constraints of the last QP solve (what ``Step.active`` reads): a
+    #: :class:`~fps_qp.limits.base.QpConstraints`, or the fused solve's
+    #: :class:`~fps_qp.methods.fused.FusedConstraints` with the same attributes (built when
+    #: read); None for a method that solves without them.
     last_constraints = None
     uses_limits = False
     closed_form_only = False

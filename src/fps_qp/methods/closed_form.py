@@ -21,8 +21,9 @@ __all__ = ["NOT_POSITIVE_DEFINITE", "SINGULAR_RCOND", "closed_form_kernel", "lap
 #: this fraction of its largest: past it the step is dominated by rounding.
 SINGULAR_RCOND = 1e-13
 
-#: :func:`closed_form_kernel`'s answer for an H that is not (numerically) positive definite.
-NOT_POSITIVE_DEFINITE = -1
+#: :func:`closed_form_kernel`'s answer for an H that is not (numerically) positive definite
+#: (LAPACK's own codes are small integers: > 0 a zero pivot, < 0 an illegal argument).
+NOT_POSITIVE_DEFINITE = -1_000_000
 
 
 @jit
@@ -72,17 +73,28 @@ _LAPACK: list = []
 def lapack() -> tuple[int, int, np.ndarray]:
     """``(dpotrf, dgesv, uplo)``: LAPACK's addresses and ``b"L"`` for the kernel (once per process)."""
     if not _LAPACK:
-        _LAPACK.append((lapack_address("dpotrf"), lapack_address("dgesv"), np.frombuffer(b"L", dtype=np.uint8).copy()))
+        _LAPACK.append((lapack_address("dpotrf", _POTRF), lapack_address("dgesv", _GESV),
+                        np.frombuffer(b"L", dtype=np.uint8).copy()))
     return _LAPACK[0]
+
+
+# The C signatures the kernel calls with (32-bit ints: scipy's LAPACK is not ILP64).
+_D = "__pyx_t_5scipy_6linalg_13cython_lapack_d *"
+_POTRF = f"void (char *, int *, {_D}, int *, int *)"
+_GESV = f"void (int *, int *, {_D}, int *, int *, {_D}, int *, int *)"
 
 
 def solve_closed_form(H: np.ndarray, c: np.ndarray) -> np.ndarray:
     """``H^{-1} c`` (Eq. 22) by LU with partial pivoting, once H is known positive definite.
 
     Raises:
+        ValueError: ``H`` is not (n, n) or ``c`` not (n,).
         NoSolutionFound: ``H`` is singular or not positive definite.
     """
+    H, c = np.asarray(H), np.asarray(c)
     n = c.size
+    if c.shape != (n,) or H.shape != (n, n):
+        raise ValueError(f"the closed form needs H of shape (n, n) and c of shape (n,), got {H.shape} and {c.shape}")
     potrf, gesv, uplo = lapack()
     x = np.empty(n)
     status = closed_form_kernel(np.ascontiguousarray(H, dtype=float), np.ascontiguousarray(c, dtype=float), x,
@@ -96,5 +108,7 @@ def raise_for(status: int) -> None:
     """:class:`NoSolutionFound` for a :func:`closed_form_kernel` status other than 0."""
     if status == NOT_POSITIVE_DEFINITE:
         raise NoSolutionFound(CLOSED_FORM, "H is singular (not positive definite); raise weights.damping")
-    if status != 0:
+    if status > 0:
         raise NoSolutionFound(CLOSED_FORM, f"H is singular (zero pivot {status}); raise weights.damping")
+    if status < 0:
+        raise NoSolutionFound(CLOSED_FORM, f"LAPACK dgesv: illegal argument {-status}")

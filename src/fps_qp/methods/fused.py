@@ -25,8 +25,8 @@ import numpy as np
 
 from ..compiled import COMPILED, jit
 from ..geometry import rows_kernel
-from ..limits.base import Bounds, QpConstraints
-from ..limits.dampers import ObstacleDamper
+from ..limits.base import Bounds, QpConstraints, fold_box
+from ..limits.dampers import ObstacleDamper, damper_bounds
 from ..limits.joints import JointPositionLimit, JointVelocityLimit, position_bounds
 from ..tasks.damping import DampingTask, damping_terms
 from ..tasks.joint_limits import JointLimitTask, joint_limit_terms
@@ -49,18 +49,6 @@ NON_FINITE = -1_000_000
 # fparams: gain, max tip speed, obstacle influence, joint-limit margin, damper gain, safety
 # distance, damper influence, dt_ref, damper speed.
 _F_SIZE = 9
-
-
-@jit
-def _np_max(a, b):  # pragma: no cover - compiled
-    """``np.maximum`` of two floats: NaN if either is, the second on a tie (signed zeros)."""
-    return a if a > b or a != a else b
-
-
-@jit
-def _np_min(a, b):  # pragma: no cover - compiled
-    """``np.minimum`` of two floats, as :func:`_np_max`."""
-    return a if a < b or a != a else b
 
 
 @jit
@@ -98,16 +86,7 @@ def _damper_rows(fparams, form, dt, jw, support, point, normal, link, clearance,
             index[k] = p
             k += 1
     rows_kernel(jw, point, normal, link, index, support, G[:count])
-    gain, dt_ref, speed = fparams[4], fparams[7], fparams[8]
-    band = influence - safety
-    for r in range(count):
-        margin = clearance[index[r]] - safety
-        if form == 1 and dt * speed <= band:       # neo
-            h[r] = speed * margin / band
-        elif form == 0 and dt * gain <= dt_ref:    # step
-            h[r] = gain * margin / dt_ref
-        else:
-            h[r] = margin / dt
+    damper_bounds(clearance[index], safety, influence, fparams[4], fparams[7], fparams[8], form == 1, dt, h[:count])
     return count
 
 
@@ -138,10 +117,7 @@ def _constraints(limit_kinds, fparams, form, lower, upper, max_speed, dt, jw, su
             ub[:] = box_ub
             has_box = True
         else:
-            for i in range(n):
-                low, high = lb[i], ub[i]
-                lb[i] = _np_min(_np_max(low, box_lb[i]), box_ub[i])
-                ub[i] = _np_min(_np_max(high, box_lb[i]), box_ub[i])
+            fold_box(lb, ub, box_lb, box_ub)
     plain = True
     if has_box:
         for i in range(n):
@@ -250,8 +226,9 @@ class FusedQp:
     built-in tasks and limits (see the module).
 
     Build it with :meth:`of`, which says None for a list it cannot take. The tasks' and
-    limits' scalar settings and the weights are read every tick; their arrays (the joint
-    limits, the axes' length) when it is built, and it checks they are still the same arrays.
+    limits' scalar settings and the weights are read every tick, their arrays as they are
+    then; :meth:`fits` says whether the lists, the arrays, the task's axes and space and the
+    joint count are still those it was built for.
     """
 
     NON_FINITE = NON_FINITE
@@ -262,6 +239,7 @@ class FusedQp:
         self.kinds = np.array([TASK_KINDS[type(t)] for t in tasks], dtype=np.int64)
         self.limit_kinds = np.array([LIMIT_KINDS[type(limit)] for limit in limits], dtype=np.int64)
         self._primary = next(t for t in tasks if type(t) is EndEffectorTask)
+        self._axes, self._space = self._primary.axes, self._primary.space
         self._obstacle = next((t for t in tasks if type(t) is ObstacleTask), None)
         self._joint_limit = next((t for t in tasks if type(t) is JointLimitTask), None)
         self._damper_index = next((k for k, limit in enumerate(limits) if type(limit) is ObstacleDamper), -1)
@@ -304,11 +282,14 @@ class FusedQp:
                 None if pos is None else pos.lower, None if pos is None else pos.upper,
                 None if vel is None else vel.max_speed)
 
-    def fits(self, tasks, limits) -> bool:
-        """Whether this is still the solve of ``tasks`` and ``limits`` (the same objects, the
-        same arrays). A tuple compares its items by identity first, so the first two tests
-        never call a task's ``==``; the arrays are compared by identity only."""
-        return (tuple(tasks) == self.tasks and tuple(limits) == self.limits
+    def fits(self, tasks, limits, n: int) -> bool:
+        """Whether this is still the solve of ``tasks`` and ``limits`` for ``n`` joints (the
+        same objects, the same arrays, the same task axes and space). A tuple compares its
+        items by identity first, so the first two tests never call a task's ``==``; the arrays
+        are compared by identity only."""
+        primary = self._primary
+        return (n == self.n and tuple(tasks) == self.tasks and tuple(limits) == self.limits
+                and primary.axes is self._axes and primary.space is self._space
                 and all(map(operator.is_, self._array_sources(), self._sources)))
 
     def solve(self, tick) -> tuple[np.ndarray, int, FusedConstraints | None]:
@@ -330,7 +311,7 @@ class FusedQp:
             form = 1 if damper.form == "neo" else 0
         link = pairs.link if pairs.link.dtype == np.int64 else pairs.link.astype(np.int64)
         if self._direct is None:
-            return self._solve_closed_form(state, pairs, link, form)
+            return self._solve_closed_form(state, pairs, link)
         p = len(pairs)
         L = self.limit_kinds.size
         m = (n if L else 0) + p
@@ -346,7 +327,8 @@ class FusedQp:
         constraints = FusedConstraints(out, n, self.limit_kinds, p, rows, self._damper_index) if L else None
         return x, int(flag), constraints
 
-    def _solve_closed_form(self, state, pairs, link, form) -> tuple[np.ndarray, int, None]:
+    def _solve_closed_form(self, state, pairs, link) -> tuple[np.ndarray, int, None]:
+        """:meth:`solve` in closed form (no limits): ``(qdot, 1, None)``, or it raises."""
         n = self.n
         H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
         potrf, gesv, uplo = self._lapack

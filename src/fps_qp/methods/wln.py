@@ -31,7 +31,7 @@ class WeightedLeastNorm(Method):
         self.profile = profile
         self._warm = None   # the warm backend (profile.warm), built at the first QP step
         self._plan: tuple | None = None   # (tasks, limits, FusedQp or None, profile) of the last step
-        self.last_constraints: QpConstraints | None = None
+        self.last_constraints = None     # QpConstraints or FusedConstraints (Method.last_constraints)
 
     @classmethod
     def from_config(cls, config, robot, tasks: list[Task]) -> "WeightedLeastNorm":
@@ -79,7 +79,7 @@ class WeightedLeastNorm(Method):
         (another backend, or a task or limit it does not know); decided once per list."""
         plan = self._plan
         if plan is not None and plan[3] is self.profile:
-            if plan[2] is not None and plan[2].fits(tasks, limits):
+            if plan[2] is not None and plan[2].fits(tasks, limits, tick.n):
                 return plan[2]
             if plan[2] is None and _same(plan[0], tasks) and _same(plan[1], limits):
                 return None
