@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from ..tasks.base import Tick
 
 __all__ = ["ACTIVE_RTOL", "Bounds", "Constraint", "Limit", "NonFiniteConstraints", "QpConstraints",
-           "active_constraints", "gather_constraints"]
+           "active_constraints", "gather_constraints", "project_onto_box"]
 
 
 class Bounds(NamedTuple):
@@ -168,6 +168,14 @@ def _fold(lb: np.ndarray, ub: np.ndarray, box: Bounds) -> tuple[np.ndarray, np.n
     lb, ub, box_lb, box_ub = (np.array(np.broadcast_to(a, shape)).reshape(-1) for a in parts)
     fold_box(lb, ub, box_lb, box_ub)
     return lb.reshape(shape), ub.reshape(shape)
+
+
+def project_onto_box(qdot: np.ndarray, lb: np.ndarray | None, ub: np.ndarray | None) -> np.ndarray:
+    """``qdot`` clipped into ``[lb, ub]`` (np.minimum(np.maximum(...))); a non-finite or
+    misshapen ``qdot``, or no box, is returned as it is (the controller reports it)."""
+    if lb is None or ub is None or qdot.shape != np.shape(lb) or not np.isfinite(qdot).all():
+        return qdot
+    return np.minimum(np.maximum(qdot, lb), ub)
 
 
 def _owners(boxes: list[tuple[int, Bounds]]) -> tuple[np.ndarray, np.ndarray]:

@@ -50,10 +50,11 @@ class JointPositionLimit(Limit):
 
     def compute_qp_bounds(self, tick: Tick) -> Bounds:
         q = tick.state.q
-        if q.shape != self.lower.shape or q.shape != self.upper.shape:   # broadcast limits: numpy's rules
-            return Bounds((self.lower - q) / tick.dt, (self.upper - q) / tick.dt)
+        lower, upper = self.lower, self.upper
+        if lower.shape != q.shape or upper.shape != q.shape:   # one pair for all joints: numpy's broadcast
+            lower, upper = (np.ascontiguousarray(np.broadcast_to(a, q.shape)) for a in (lower, upper))
         lb, ub = np.empty(q.size), np.empty(q.size)
-        position_bounds(self.lower, self.upper, q, float(tick.dt), lb, ub)
+        position_bounds(lower, upper, q, float(tick.dt), lb, ub)
         return Bounds(lb, ub)
 
     def bound_name(self, joint: int, side: str) -> str:

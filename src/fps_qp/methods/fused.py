@@ -23,7 +23,7 @@ import operator
 
 import numpy as np
 
-from ..compiled import COMPILED, jit
+from ..compiled import COMPILED, interpreted, jit
 from ..geometry import rows_kernel
 from ..limits.base import Bounds, QpConstraints, fold_box
 from ..limits.dampers import ObstacleDamper, damper_bounds
@@ -130,6 +130,25 @@ def _constraints(limit_kinds, fparams, form, lower, upper, max_speed, dt, jw, su
 
 
 @jit
+def buffer_offsets(n, limits, pairs):  # pragma: no cover - compiled
+    """Where :func:`fused_qp_kernel`'s ``out`` holds each part: H (n x n) from 0, then c, the
+    folded lb and ub, each limit's box (limits x 2 x n), G (pairs x n), h (pairs) and DAQP's
+    work space; the last value is the size of ``out``."""
+    c = n * n
+    lb = c + n
+    ub = lb + n
+    boxes = ub + n
+    G = boxes + 2 * n * limits
+    h = G + pairs * n
+    work = h + pairs
+    m = (n if limits else 0) + pairs
+    return c, lb, ub, boxes, G, h, work, work + n + 3 * m
+
+
+_offsets = interpreted(buffer_offsets)   # the same function, for the Python side without a call into numba
+
+
+@jit
 def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, arrays, tip_jac, jw, support, q, error,
                     point, normal, link, clearance, dt, out, x, sense, blocks,
                     settings, quadprog):  # pragma: no cover - compiled
@@ -145,19 +164,15 @@ def fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, arrays, ti
     n = q.size
     L = limit_kinds.size
     p = clearance.size
-    at = 0
-    H = out[at:at + n * n].reshape((n, n))
-    at += n * n
-    c = out[at:at + n]
-    lb = out[at + n:at + 2 * n]
-    ub = out[at + 2 * n:at + 3 * n]
-    at += 3 * n
-    boxes = out[at:at + 2 * n * L].reshape((L, 2, n))
-    at += 2 * n * L
-    G = out[at:at + p * n].reshape((p, n))
-    h = out[at + p * n:at + p * n + p]
-    at += p * n + p
-    work = out[at:]
+    at_c, at_lb, at_ub, at_boxes, at_G, at_h, at_work, _ = buffer_offsets(n, L, p)
+    H = out[:at_c].reshape((n, n))
+    c = out[at_c:at_lb]
+    lb = out[at_lb:at_ub]
+    ub = out[at_ub:at_boxes]
+    boxes = out[at_boxes:at_G].reshape((L, 2, n))
+    G = out[at_G:at_h].reshape((p, n))
+    h = out[at_h:at_work]
+    work = out[at_work:]
     _objective(kinds, weights, fparams, axes, jl_lower, jl_upper, tip_jac, jw, support, q, error,
                point, normal, link, clearance, H, c)
     has_box, rows, plain = _constraints(limit_kinds, fparams, form, lower, upper, max_speed, dt, jw, support, q,
@@ -202,14 +217,13 @@ class FusedConstraints:
         """The same :class:`QpConstraints` that ``gather_constraints`` returns."""
         if self._built is None:
             out, n, kinds, rows = self._out, self._n, self._kinds, self._rows
-            at = n * n + n
-            boxes = [(k, Bounds(out[at + 2 * n * (k + 1):at + 2 * n * (k + 1) + n],
-                                out[at + 2 * n * (k + 1) + n:at + 2 * n * (k + 2)]))
+            _, at_lb, at_ub, at_boxes, at_G, at_h, _, _ = _offsets(n, kinds.size, self._pairs)
+            boxes = [(k, Bounds(out[at_boxes + 2 * n * k:at_boxes + 2 * n * k + n],
+                                out[at_boxes + 2 * n * k + n:at_boxes + 2 * n * (k + 1)]))
                      for k in range(kinds.size) if kinds[k] != DAMPER]
-            lb, ub = (out[at:at + n], out[at + n:at + 2 * n]) if boxes else (None, None)
-            at += 2 * n + 2 * n * kinds.size
-            G = out[at:at + rows * n].reshape(rows, n) if rows else None
-            h = out[at + self._pairs * n:at + self._pairs * n + rows] if rows else None
+            lb, ub = (out[at_lb:at_ub], out[at_ub:at_boxes]) if boxes else (None, None)
+            G = out[at_G:at_G + rows * n].reshape(rows, n) if rows else None
+            h = out[at_h:at_h + rows] if rows else None
             self._built = QpConstraints(lb, ub, G, h, boxes, [self._damper] * rows)
         return self._built
 
@@ -315,7 +329,7 @@ class FusedQp:
         p = len(pairs)
         L = self.limit_kinds.size
         m = (n if L else 0) + p
-        out = np.empty(n * n + 3 * n + 2 * n * L + p * n + p + n + 3 * m)
+        out = np.empty(_offsets(n, L, p)[-1])
         x = np.empty(n)
         direct = self._direct
         sense = direct.sense(m)

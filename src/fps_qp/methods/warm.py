@@ -17,8 +17,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import NoSolutionFound
+from ..limits.base import project_onto_box
 
-__all__ = ["WARM_BACKENDS", "WarmBackend", "make_warm_backend"]
+__all__ = ["WARM_BACKENDS", "WarmBackend", "daqp_failure", "make_warm_backend"]
+
+
+def daqp_failure(exitflag: int) -> NoSolutionFound:
+    """The error of a DAQP solve that ended with ``exitflag`` <= 0."""
+    return NoSolutionFound("daqp", f"DAQP exit flag {exitflag} (infeasible or not converged)")
 
 
 class WarmBackend:
@@ -69,7 +75,7 @@ class DaqpWarm(WarmBackend):
         if self.direct is not None and self.direct.fits(H, c, G, h, lb, ub):
             x, exitflag = self.direct.solve(H, c, G, h, lb, ub)
             if exitflag <= 0:
-                raise NoSolutionFound("daqp", f"DAQP exit flag {exitflag} (infeasible or not converged)")
+                raise daqp_failure(exitflag)
             return x
         n = c.size
         mineq = 0 if G is None else G.shape[0]
@@ -95,11 +101,9 @@ class DaqpWarm(WarmBackend):
         x, _, exitflag, _ = self._daqp_solve(np.ascontiguousarray(H, dtype=float), np.negative(c), A, bupper, blower,
                                              self._sense, **self.settings)
         if exitflag <= 0:
-            raise NoSolutionFound("daqp", f"DAQP exit flag {exitflag} (infeasible or not converged)")
+            raise daqp_failure(exitflag)
         x = np.asarray(x, dtype=float)
-        if self.projects and lb is not None and ub is not None and x.shape == np.shape(lb) and np.isfinite(x).all():
-            return np.minimum(np.maximum(x, lb), ub)     # what the method would have done
-        return x
+        return project_onto_box(x, lb, ub) if self.projects else x   # as the direct path does
 
 
 class OsqpWarm(WarmBackend):

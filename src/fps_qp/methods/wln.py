@@ -7,7 +7,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import NoSolutionFound
-from ..limits.base import Limit, QpConstraints, gather_constraints
+from ..limits.base import Limit, QpConstraints, gather_constraints, project_onto_box
 from ..tasks.base import Task, Tick, assemble_objective
 from .base import Method
 from .closed_form import solve_closed_form
@@ -101,7 +101,9 @@ class WeightedLeastNorm(Method):
             if flag != fused.NON_FINITE:   # else the general path names the limit
                 self.last_constraints = constraints or _NO_CONSTRAINTS
                 if flag <= 0:
-                    raise NoSolutionFound("daqp", f"DAQP exit flag {flag} (infeasible or not converged)")
+                    from .warm import daqp_failure
+
+                    raise daqp_failure(flag)
                 return qdot
         H, c = assemble_objective(list(tasks), tick)
         if self.profile is None:
@@ -116,12 +118,8 @@ class WeightedLeastNorm(Method):
         else:
             qdot = solve_qp(self.profile, H, c, cons.G, cons.h, cons.lb, cons.ub)
         # A backend's own feasibility tolerance (1e-6 for first-order ones) must not let a
-        # hard bound slip: the box is exact, so project a valid solution onto it (a
-        # non-finite or misshapen one is left for the controller to report).
-        lb, ub = cons.lb, cons.ub
-        if lb is None or qdot.shape != lb.shape or not np.isfinite(qdot).all():
-            return qdot
-        return np.minimum(np.maximum(qdot, lb), ub)
+        # hard bound slip: the box is exact, so project a valid solution onto it.
+        return project_onto_box(qdot, cons.lb, cons.ub)
 
 
 _NO_CONSTRAINTS = QpConstraints(None, None, None, None, [], [])   # what gather_constraints([]) gives
