@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Callable, Sequence
 import numpy as np
 
 from .errors import NoSolutionFound
+from .fast_tick import FastTick
 from .faults import capsule_pairs, configuration_faults
 from .geometry import ObstaclePairs
 from .limits.base import Limit, NonFiniteConstraints, active_constraints
@@ -53,6 +54,10 @@ class Evaluation:
     state: KinematicState
     pairs: ObstaclePairs
     _min_clearance: float | None = field(default=math.nan, init=False, repr=False)
+    #: The self-collision check's answer when the fast tick made it (faults.configuration_faults).
+    _self_hit: tuple[int, int] | None = field(default=None, init=False, repr=False)
+    #: Known to be a finite configuration (the controller checked it).
+    _finite_q: bool = field(default=False, init=False, repr=False)
 
     @property
     def min_clearance_m(self) -> float | None:
@@ -177,6 +182,7 @@ class Controller:
         self._reached = False
         self._last: tuple[bytes, Evaluation] | None = None
         self.singular = SingularEscape()   # leaves a saddle of the task error (fps_qp.singular)
+        self._fast: FastTick | None = None   # the compiled tick of these pieces (fps_qp.fast_tick)
         self._set_default_target()
 
     @classmethod
@@ -253,7 +259,8 @@ class Controller:
         q = self._checked_q(q)
         if not (type(dt) is float or isinstance(dt, (int, float, np.floating, np.integer))) or not 0.0 < float(dt) < math.inf:
             raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
-        here = self.evaluate(q) if _finite(q) else None
+        fast = self._fast_tick()
+        here = self._measured(q, fast)
         if here is None:
             fault = ("non_finite", f"the measured configuration is not finite at iteration {self.ticks + 1}")
             return Step(np.zeros(self.robot.n), q.copy(), np.full(self.space.dim, np.nan), math.nan,
@@ -266,21 +273,36 @@ class Controller:
         if not self._reached:
             self.method.before_solve(self.ticks, self.targets_reached)   # a reached target costs FPS nothing
         qdot, fault = self._solve(tick)
-        if fault is None and distance > self.tolerance:
-            qdot = self.singular.resolve(self, tick, qdot, error)
         if fault is None:
-            q_next = self.robot.integrate(here.state.q, qdot, tick.dt)
-            if not _finite(q_next):
-                fault = ("non_finite", f"the configuration is not finite at iteration {self.ticks + 1}")
+            q_next = None
+            if fast.advances:   # one kernel when nothing is special, else the general path decides
+                q_next = fast.advance(here.state.q, qdot, tick.dt, here.state.tip_jacobian, error,
+                                      distance > self.tolerance)
+            if q_next is None:
+                fault, qdot, q_next = self._advance(tick, qdot, error, distance)
         if fault is not None:
             return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached, fault, pose=pose)
         self.ticks += 1
-        there = self.evaluate(q_next)
+        there = self._evaluated(q_next, fast)
+        there._finite_q = True
         fault = configuration_faults(self.robot, there.state, there.pairs, self.self_collision,
-                                     there.min_clearance_m)
+                                     there.min_clearance_m, there._self_hit)
         if fault is not None:
             fault = (fault[0], f"{fault[1]} at iteration {self.ticks}")
         return Step(qdot, q_next, error, distance, there, reached, fault, True, self._active_of(tick, qdot), pose)
+
+    def _advance(self, tick: Tick, qdot: np.ndarray, error: np.ndarray,
+                 distance: float) -> tuple[tuple[str, str] | None, np.ndarray, np.ndarray | None]:
+        """``(fault, qdot, q_next)`` after the solve: ``qdot`` finite, the singular escape
+        when the target is not within tolerance, the integration, ``q_next`` finite."""
+        if not _finite(qdot):
+            return ("non_finite", f"the joint velocity is not finite at iteration {self.ticks + 1}"), qdot, None
+        if distance > self.tolerance:
+            qdot = self.singular.resolve(self, tick, qdot, error)
+        q_next = self.robot.integrate(tick.state.q, qdot, tick.dt)
+        if not _finite(q_next):
+            return ("non_finite", f"the configuration is not finite at iteration {self.ticks + 1}"), qdot, None
+        return None, qdot, q_next
 
     def target_reached(self, q: np.ndarray) -> bool:
         """Whether ``q`` is within tolerance of the target for the first time since it was set.
@@ -314,15 +336,45 @@ class Controller:
     # -- helpers the loop and the runner use -------------------------------------------
     def evaluate(self, q: np.ndarray) -> Evaluation:
         """Kinematics and pairs at ``q``, reused when ``q`` is the last evaluated one."""
-        key = (q if type(q) is np.ndarray and q.dtype == _FLOAT else np.asarray(q, dtype=float)).tobytes()
+        q = q if type(q) is np.ndarray and q.dtype == _FLOAT else np.asarray(q, dtype=float)
+        return self._evaluated(q, self._fast_tick())
+
+    def _evaluated(self, q: np.ndarray, fast: FastTick) -> Evaluation:
+        """:meth:`evaluate` of a float array ``q``, through the fast tick's kernel when it applies."""
+        key = q.tobytes()
         last = self._last
         # Compared by value (bit for bit), never by identity: a caller may refill its q buffer in place.
         if last is not None and key == last[0]:
             return last[1]
-        state = self.robot.state(q)
-        evaluation = Evaluation(state, self.obstacle_pairs(state))
+        if fast.evaluates:
+            state, pairs, smallest, hit = fast.evaluate(q, self.self_collision)
+            evaluation = Evaluation(state, pairs)
+            evaluation._min_clearance = smallest
+            evaluation._self_hit = hit
+        else:
+            state = self.robot.state(q)
+            evaluation = Evaluation(state, self.obstacle_pairs(state))
         self._last = (key, evaluation)
         return evaluation
+
+    def _measured(self, q: np.ndarray, fast: FastTick) -> Evaluation | None:
+        """:meth:`evaluate` of a measured ``q``, or None when it is not finite (then nothing
+        is evaluated); a ``q`` known to be finite (the last ``q_next``) is not summed again."""
+        last = self._last
+        if last is not None and last[1]._finite_q and q.tobytes() == last[0]:
+            return last[1]
+        if not _finite(q):
+            return None
+        here = self._evaluated(q, fast)
+        here._finite_q = True
+        return here
+
+    def _fast_tick(self) -> FastTick:
+        """The compiled tick of the controller's present robot, pairs, task and escape."""
+        fast = self._fast
+        if fast is None or not fast.fits(self):
+            fast = self._fast = FastTick(self.robot, self.obstacle_pairs, self.target_task, self.singular)
+        return fast
 
     def distance(self, q: np.ndarray) -> float:
         """The distance from ``q`` to the target that ``reached`` compares with the tolerance [m]."""
@@ -341,7 +393,8 @@ class Controller:
     def fault_at(self, q: np.ndarray) -> tuple[str, str] | None:
         """``(reason_code, reason)`` if the configuration collides, else None."""
         here = self.evaluate(q)
-        return configuration_faults(self.robot, here.state, here.pairs, self.self_collision)
+        return configuration_faults(self.robot, here.state, here.pairs, self.self_collision, here.min_clearance_m,
+                                    here._self_hit)
 
     def warm_up(self, q: np.ndarray, dt: float) -> None:
         """Compile or load every kernel a tick runs, without changing any state, so that a
@@ -350,6 +403,10 @@ class Controller:
         tick = Tick(here.state, here.pairs, float(dt))
         self.method.warm_up(tick, self.tasks, self.limits)
         self.singular.warm_up(self, tick)
+        fast = self._fast_tick()
+        if fast.advances:
+            error = self.target_task.error(here.state)
+            fast.advance(here.state.q, np.zeros(self.robot.n), tick.dt, here.state.tip_jacobian, error, True)
         self.fault_at(q)
 
     # -- internals ---------------------------------------------------------------------
@@ -388,9 +445,7 @@ class Controller:
             err = NoSolutionFound(self.method.solver_name,
                                   f"the joint velocity has shape {qdot.shape}, expected ({tick.n},)")
             return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
-        if not _finite(qdot):
-            return np.zeros(tick.n), ("non_finite", f"the joint velocity is not finite at iteration {self.ticks + 1}")
-        return qdot, None
+        return qdot, None    # its finite check comes with the integration (_advance, or the fast tick)
 
     def _active_of(self, tick: Tick, qdot: np.ndarray) -> Callable[[], tuple[str, ...]] | None:
         """The ``active`` names of this solve, worked out only if someone asks."""

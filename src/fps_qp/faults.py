@@ -15,16 +15,36 @@ from .geometry import ObstaclePairs, first_chain_self_collision, link_obstacle_p
 from .robot import KinematicState, Robot
 from .scene import Scene
 
-__all__ = ["capsule_pairs", "configuration_faults"]
+__all__ = ["CapsulePairs", "capsule_pairs", "configuration_faults"]
+
+
+class CapsulePairs:
+    """``state -> ObstaclePairs`` of the robot's links (capsules of ``robot.link_radii``, or
+    the bare segments when every radius is 0) against the scene's obstacles.
+
+    A class rather than a closure so that the controller can recognise it and compute the
+    pairs in the kernel of its kinematic state (:mod:`fps_qp.fast_tick`), from ``scene`` and
+    ``radii`` (None: segments), the same values as :meth:`__call__`.
+    """
+
+    __slots__ = ("scene", "radii")
+
+    def __init__(self, robot: Robot, scene: Scene) -> None:
+        self.radii = robot.link_radii if robot.link_radii.any() else None
+        self.scene = scene
+
+    def __call__(self, state: KinematicState) -> ObstaclePairs:
+        # an empty scene answers at once (its obstacles are read every call: they may be replaced)
+        return link_obstacle_pairs(state, self.scene, self.radii) if self.scene.obstacles else _NO_PAIRS
+
+
+_NO_PAIRS = ObstaclePairs.empty()
 
 
 def capsule_pairs(robot: Robot, scene: Scene) -> Callable[[KinematicState], ObstaclePairs]:
-    """``state -> ObstaclePairs`` of the robot's links (capsules of ``robot.link_radii``, or
-    the bare segments when every radius is 0) against the scene's obstacles."""
-    radii = robot.link_radii if robot.link_radii.any() else None
-    empty = ObstaclePairs.empty()
-    # an empty scene answers at once (its obstacles are read every call: they may be replaced)
-    return lambda state: link_obstacle_pairs(state, scene, radii) if scene.obstacles else empty
+    """``state -> ObstaclePairs`` of the robot's links against the scene's obstacles
+    (:class:`CapsulePairs`)."""
+    return CapsulePairs(robot, scene)
 
 
 def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
@@ -40,7 +60,8 @@ def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
 
 
 def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
-                         check_self: bool = True, min_clearance: float | None = math.nan) -> tuple[str, str] | None:
+                         check_self: bool = True, min_clearance: float | None = math.nan,
+                         self_hit: tuple[int, int] | None = None) -> tuple[str, str] | None:
     """``(reason_code, reason)`` if the configuration collides, else None.
 
     Self-collision: two non-adjacent links whose segments touch. Zero-length links (joints
@@ -51,16 +72,20 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
         min_clearance: The pairs' smallest clearance [m] when the caller has it (None: no
             pairs; NaN, the default: not known), so that a clear configuration is not
             searched again.
+        self_hit: :func:`~fps_qp.geometry.first_chain_self_collision`'s answer on the solid
+            links when the caller has it, ``(-1, -1)`` for none; None: not known.
     """
     if min_clearance is not None and not min_clearance >= 0:
         fault = _obstacle_fault(pairs)
         if fault is not None:
             return fault
     if check_self and robot.n >= 3:
-        solid = robot.solid_links
-        starts, ends = robot.solid_link_ends
-        hit = first_chain_self_collision(state.joint_points, starts, ends)
-        hit = None if hit is None else (int(solid[hit[0]]), int(solid[hit[1]]))
+        if self_hit is None:
+            starts, ends = robot.solid_link_ends
+            hit = first_chain_self_collision(state.joint_points, starts, ends)
+        else:
+            hit = None if self_hit[0] < 0 else self_hit
         if hit is not None:
-            return ("self_collision", f"links {hit[0] + 1} and {hit[1] + 1} cross")
+            solid = robot.solid_links
+            return ("self_collision", f"links {int(solid[hit[0]]) + 1} and {int(solid[hit[1]]) + 1} cross")
     return None

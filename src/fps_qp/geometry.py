@@ -26,8 +26,9 @@ if TYPE_CHECKING:
     from .robot import KinematicState
     from .scene import Scene
 
-__all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "first_chain_self_collision", "first_self_collision",
-           "link_obstacle_pairs", "rows_kernel", "self_collision_pairs"]
+__all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "chain_collision_kernel", "first_chain_self_collision",
+           "first_self_collision", "link_obstacle_pairs", "pair_arrays", "pairs_kernel", "pairs_of", "rows_kernel",
+           "self_collision_pairs"]
 
 #: Segments closer than this [m] count as touching (what :func:`first_self_collision` reports).
 SELF_CONTACT_DISTANCE = 1e-9
@@ -36,7 +37,7 @@ SELF_CONTACT_DISTANCE = 1e-9
 # -- kernels -------------------------------------------------------------------------------------
 
 @jit
-def _pairs_kernel(points, obstacles, link_radii, point, normal, clearance):
+def pairs_kernel(points, obstacles, link_radii, point, normal, clearance):
     """Eq. (12)-(15) for every (link, obstacle) pair, link-major: pair ``i * k + j``.
 
     For link ``i`` from ``s`` along ``d`` and obstacle ``j`` with centre ``c`` and z weight
@@ -268,15 +269,26 @@ def link_obstacle_pairs(state: KinematicState, scene: Scene,
     """
     points = np.ascontiguousarray(state.joint_points, dtype=float)
     n = points.shape[0] - 1
-    obstacles = _scene_array(scene)
-    k = obstacles.shape[0]
-    if k == 0:
+    obstacles, radii, point, normal, clearance = pair_arrays(scene, n, link_radii)
+    if not clearance.size:
         return ObstaclePairs.empty()
-    point = np.empty((n * k, 3))
-    normal = np.empty((n * k, 3))
-    clearance = np.empty(n * k)
-    _pairs_kernel(points, obstacles, _link_radii(link_radii, n), point, normal, clearance)
-    link, obstacle = _pair_index(n, k)
+    pairs_kernel(points, obstacles, radii, point, normal, clearance)
+    return pairs_of(obstacles.shape[0], point, normal, clearance)
+
+
+def pair_arrays(scene: Scene, n: int, link_radii: np.ndarray | None) -> tuple[np.ndarray, ...]:
+    """What :func:`pairs_kernel` reads and writes for ``n`` links among the scene's obstacles:
+    ``(obstacles, radii, point, normal, clearance)``, the last three new (empty for no obstacle)."""
+    obstacles = _scene_array(scene)
+    pairs = n * obstacles.shape[0]
+    return (obstacles, _link_radii(link_radii, n), np.empty((pairs, 3)), np.empty((pairs, 3)), np.empty(pairs))
+
+
+def pairs_of(k: int, point: np.ndarray, normal: np.ndarray, clearance: np.ndarray) -> ObstaclePairs:
+    """The :class:`ObstaclePairs` of :func:`pairs_kernel`'s output among ``k`` obstacles."""
+    if not k:
+        return ObstaclePairs.empty()
+    link, obstacle = _pair_index(clearance.size // k, k)
     return ObstaclePairs(link, obstacle, point, normal, clearance)
 
 
@@ -288,7 +300,7 @@ _ZEROS: dict[int, np.ndarray] = {}     # read-only zero radii per link count
 
 
 def _scene_array(scene: Scene) -> np.ndarray:
-    """The scene's obstacles as :func:`_pairs_kernel` reads them (read-only), rebuilt only
+    """The scene's obstacles as :func:`pairs_kernel` reads them (read-only), rebuilt only
     when its obstacle tuple changes. The cache holds the tuple itself, so an identity match
     cannot be a recycled id."""
     global _SCENE_CACHE
@@ -359,7 +371,7 @@ def first_self_collision(starts: np.ndarray, ends: np.ndarray,
 
 
 @jit
-def _chain_collision_kernel(points, starts, ends, contact):
+def chain_collision_kernel(points, starts, ends, contact):
     """:func:`_self_collision_kernel` on the segments ``points[starts[i]] -> points[ends[i]]``."""
     return _self_collision_kernel(points[starts], points[ends], contact)
 
@@ -370,6 +382,6 @@ def first_chain_self_collision(points: np.ndarray, starts: np.ndarray, ends: np.
     (joint-point rows, int64), in one kernel call: the per-tick check of a chain."""
     if starts.size < 3:
         return None
-    i, j = _chain_collision_kernel(points, starts, ends, float(contact))
+    i, j = chain_collision_kernel(points, starts, ends, float(contact))
     return None if i < 0 else (int(i), int(j))
 

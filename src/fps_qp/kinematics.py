@@ -18,7 +18,14 @@ import numpy as np
 
 from .compiled import jit
 
-__all__ = ["joint_translations", "pinocchio_views", "state_kernel"]
+__all__ = ["integrated", "joint_translations", "pinocchio_views", "state_kernel"]
+
+
+@jit
+def integrated(q, qdot, dt):  # pragma: no cover - compiled
+    """``q + qdot dt``, a new array: :meth:`~fps_qp.robot.Robot.integrate` (interpreted, it is
+    numpy's expression) and the controller's compiled tick (:mod:`fps_qp.fast_tick`)."""
+    return q + qdot * dt
 
 
 @jit

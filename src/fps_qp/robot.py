@@ -145,9 +145,11 @@ class Robot:
         import pinocchio
 
         from . import kinematics
+        from .compiled import interpreted
 
         self._pin = pinocchio
         self._kinematics = kinematics   # its kernel looked up per call: a test may swap it for its Python
+        self._integrated = interpreted(kinematics.integrated)   # numpy's expression, without a call into numba
         model = _reduce_to_chain(model, end_effector, locked_q or {})
         continuous = []
         for jid in range(1, model.njoints):
@@ -239,9 +241,10 @@ class Robot:
 
         On fps-qp's angle coordinates that is ``q + qdot dt`` for bounded and continuous
         joints alike (the exponential map of SO(2) adds angles); the tests check it against
-        ``pin.integrate`` on Pinocchio's (cos, sin) configuration.
+        ``pin.integrate`` on Pinocchio's (cos, sin) configuration. The controller's compiled
+        tick runs the same function (:func:`fps_qp.kinematics.integrated`).
         """
-        return q + qdot * dt
+        return self._integrated(q, qdot, dt)
 
     def _detect_parallel_axes(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(skew(axis), axis * along)`` when every joint is revolute about one fixed axis.
@@ -372,24 +375,33 @@ class Robot:
         """
         if self._views is None:
             return self.state_reference(np.array(q, dtype=float))
-        model, data, pin = self.model, self.data, self._pin
         q = np.array(q, dtype=float)
-        pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics
-        pin.updateFramePlacement(model, data, self.frame_id)
-        J, tip_in, rotation_in, joints = self._views
-        if joints is None:   # placements not at one stride: read one by one
-            joints = np.array([data.oMi[j].translation for j in range(1, model.njoints)]).reshape(-1, 3)
-        n = self.n
-        jw = np.empty((6, n), order="F")    # Pinocchio's layout, as np.array(data.J) gives it
-        tip = np.empty(3)
-        rotation = np.empty((3, 3))
-        points = np.empty((n + 1, 3))
-        tip_jac = np.empty((3, n))
+        joints = self._pinocchio_pass(q)
+        J, tip_in, rotation_in, _ = self._views
+        jw, tip, rotation, points, tip_jac = arrays = self._state_arrays()
         skew, offset, parallel = self._kernel_axis
-        self._kinematics.state_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel,
-                                      jw, tip, rotation, points, tip_jac)
+        self._kinematics.state_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, *arrays)
         return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
                               jacobian_world=jw, support=self._support, tip_rotation=rotation)
+
+    def _pinocchio_pass(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's pass of :meth:`state` at ``q`` (a float array): the joint origins [m]
+        the state kernel reads, shape (n, 3) (a view of Pinocchio's placements when it can be)."""
+        model, data = self.model, self.data
+        self._pin.computeJointJacobians(model, data, self.pinocchio_q(q))  # also runs forward kinematics
+        self._pin.updateFramePlacement(model, data, self.frame_id)
+        joints = self._views[3]
+        if joints is None:   # placements not at one stride: read one by one
+            joints = np.array([data.oMi[j].translation for j in range(1, model.njoints)]).reshape(-1, 3)
+        return joints
+
+    def _state_arrays(self) -> tuple[np.ndarray, ...]:
+        """New arrays for the state kernel's outputs: ``jw`` (6, n) in Pinocchio's layout, as
+        ``np.array(data.J)`` gives it, the tip (3,), its rotation (3, 3), the joint points
+        (n+1, 3) and the tip Jacobian (3, n)."""
+        n = self.n
+        return (np.empty((6, n), order="F"), np.empty(3), np.empty((3, 3)), np.empty((n + 1, 3)),
+                np.empty((3, n)))
 
     def state_reference(self, q: np.ndarray) -> KinematicState:
         """:meth:`state` read entirely from Pinocchio's placements, in numpy.
@@ -420,14 +432,16 @@ class Robot:
 
     def __getstate__(self) -> dict:
         # The views point into this robot's Pinocchio data: a copy (pickle, deepcopy) makes its own.
-        return {k: v for k, v in self.__dict__.items() if k not in ("_pin", "_kinematics", "_views")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_pin", "_kinematics", "_views", "_integrated")}
 
     def __setstate__(self, state: dict) -> None:
         import pinocchio
 
         from . import kinematics
+        from .compiled import interpreted
 
-        self.__dict__.update(state, _pin=pinocchio, _kinematics=kinematics)
+        self.__dict__.update(state, _pin=pinocchio, _kinematics=kinematics,
+                             _integrated=interpreted(kinematics.integrated))
         self._views = kinematics.pinocchio_views(self)
 
     def __repr__(self) -> str:

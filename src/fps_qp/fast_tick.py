@@ -1,0 +1,203 @@
+"""The controller's tick in two compiled calls around the solve, for the built-in pieces.
+
+A tick of :class:`~fps_qp.controller.Controller` runs, besides the method's solve, a dozen
+small steps in Python: the singular check (:mod:`fps_qp.singular`), the integration, three
+finite checks, then at ``q_next`` Pinocchio's pass, the state kernel, the link-obstacle
+pairs, their smallest clearance and the self-collision check, each its own call. With the
+built-in pieces (the robot's own :meth:`~fps_qp.robot.Robot.state` and ``integrate``, the
+default capsule pairs, a planar or position :class:`~fps_qp.tasks.EndEffectorTask`, the
+controller's :class:`~fps_qp.singular.SingularEscape`) :class:`FastTick` runs them as two
+kernels, :func:`advance_kernel` and :func:`evaluation_kernel`, which call the very kernels
+the general path calls, in the same order: the results are the general path's bit for bit
+(``tests/core/test_fast_tick.py``).
+
+Where a kernel cannot be sure of the general path's answer (a singular error, a value that
+is not finite, or one so large that numpy's sum of the vector might overflow) it says so,
+and the controller takes the general path for that tick. Without numba (``FPS_QP_NUMBA=0``)
+there is no fast tick: the general path is the same functions, in numpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .compiled import COMPILED, jit
+from .faults import CapsulePairs
+from .geometry import SELF_CONTACT_DISTANCE, ObstaclePairs, chain_collision_kernel, pair_arrays, pairs_kernel, pairs_of
+from .kinematics import integrated, state_kernel
+from .robot import KinematicState, Robot
+from .singular import SINGULAR_COSINE, SingularEscape, singular_cosine
+from .task_space import TaskSpace
+from .tasks.primary import EndEffectorTask
+
+__all__ = ["FastTick", "advance_kernel", "evaluation_kernel", "surely_finite_sum"]
+
+#: Below this magnitude [any unit] no sum of ``n`` finite values can overflow, in any order.
+_HALF_MAX = 0.5 * np.finfo(float).max
+
+
+@jit
+def surely_finite_sum(vector):  # pragma: no cover - compiled
+    """Whether ``numpy.add.reduce(vector)`` is finite: 1 yes, 0 no, -1 cannot tell.
+
+    A value that is not finite makes any sum non-finite (0). When every value is below
+    ``max / (2 n)`` in magnitude no partial sum, in any order, can overflow (1). Between the
+    two, only numpy's own order of summation decides (-1).
+    """
+    bound = _HALF_MAX / max(vector.size, 1)
+    answer = 1
+    for value in vector:
+        if not math.isfinite(value):
+            return 0
+        if abs(value) >= bound:
+            answer = -1
+    return answer
+
+
+@jit
+def advance_kernel(q, qdot, dt, tip_jacobian, rows, axes, error, check_singular):  # pragma: no cover - compiled
+    """``(done, q_next)``: what the controller does after the solve, when nothing is special.
+
+    ``qdot`` finite (the controller's check), the singular check of
+    :meth:`SingularEscape.resolve <fps_qp.singular.SingularEscape.resolve>` when
+    ``check_singular`` (the target not within tolerance), ``q_next = q + qdot dt``
+    (:func:`~fps_qp.kinematics.integrated`) and ``q_next`` finite. ``done`` is False when
+    ``qdot`` or ``q_next`` is not surely finite or the error is singular: the general path
+    then decides (``q_next`` is ``q`` unchanged).
+
+    Args:
+        tip_jacobian: The state's tip Jacobian, shape (3, n); the task's Jacobian is its
+            first ``rows`` rows (a planar or position task).
+    """
+    if surely_finite_sum(qdot) != 1:
+        return False, q
+    if check_singular and singular_cosine(tip_jacobian[:rows], axes, error) <= SINGULAR_COSINE:
+        return False, q
+    q_next = integrated(q, qdot, dt)
+    if surely_finite_sum(q_next) != 1:
+        return False, q
+    return True, q_next
+
+
+@jit
+def evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, jw, tip, rotation, points, tip_jac,
+                      obstacles, link_radii, point, normal, clearance, starts, ends, check_self,
+                      contact):  # pragma: no cover - compiled
+    """The kinematic state, the link-obstacle pairs, their smallest clearance and the
+    self-collision check of one configuration: ``(smallest clearance, i, j)``.
+
+    :func:`~fps_qp.kinematics.state_kernel` (its arguments up to ``tip_jac``), then
+    :func:`~fps_qp.geometry.pairs_kernel` on its points when there are obstacles, the
+    smallest clearance as ``numpy.minimum.reduce`` gives it (NaN if one is; ``inf`` without
+    pairs), and when ``check_self`` :func:`~fps_qp.geometry.chain_collision_kernel`'s pair
+    of solid links, ``(-1, -1)`` for none (and when not checked).
+    """
+    state_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, jw, tip, rotation, points, tip_jac)
+    smallest = math.inf
+    if clearance.size:
+        pairs_kernel(points, obstacles, link_radii, point, normal, clearance)
+        smallest = clearance[0]
+        for p in range(1, clearance.size):
+            value = clearance[p]
+            if value != value:
+                smallest = value
+                break
+            if value < smallest:
+                smallest = value
+    i = j = -1
+    if check_self:
+        i, j = chain_collision_kernel(points, starts, ends, contact)
+    return smallest, i, j
+
+
+class FastTick:
+    """The two kernels for one controller's robot, pairs, task and escape (see the module).
+
+    :attr:`evaluates` and :attr:`advances` say which of the two applies (neither when a piece
+    is not the built-in one, or nothing is compiled); :meth:`fits` says whether the
+    controller still holds the pieces it was built for.
+    """
+
+    __slots__ = ("robot", "pairs", "task", "space", "singular", "evaluates", "advances", "_robot_methods",
+                 "_rows", "_check_self", "_no_pairs")
+
+    def __init__(self, robot: Robot, pairs, task, singular) -> None:
+        self.robot, self.pairs, self.task, self.singular = robot, pairs, task, singular
+        self.space = task.space
+        self._robot_methods = _robot_methods(robot)
+        state, pinocchio_pass, integrate = self._robot_methods
+        self.evaluates = COMPILED and (state is _BUILT_IN[0] and pinocchio_pass is _BUILT_IN[1]
+                                       and robot._views is not None and type(pairs) is CapsulePairs)
+        self.advances = COMPILED and (integrate is _BUILT_IN[2] and type(task) is EndEffectorTask
+                         and type(self.space) is TaskSpace and self.space.kind != "pose"
+                         and type(singular) is SingularEscape)
+        self._rows = len(self.space.rows)
+        starts = robot.solid_link_ends[0]
+        self._check_self = robot.n >= 3 and starts.size >= 3   # what configuration_faults checks
+        if self.evaluates:   # the kernel's arrays for a scene without obstacles: never written
+            self._no_pairs = pair_arrays(_NO_SCENE, robot.n, pairs.radii)
+
+    def fits(self, controller) -> bool:
+        """Whether the controller still holds the pieces this was built for."""
+        return (controller.robot is self.robot and controller.obstacle_pairs is self.pairs
+                and controller.target_task is self.task and self.task.space is self.space
+                and controller.singular is self.singular and _robot_methods(self.robot) == self._robot_methods)
+
+    def advance(self, q: np.ndarray, qdot: np.ndarray, dt: float, tip_jacobian: np.ndarray, error: np.ndarray,
+                check_singular: bool) -> np.ndarray | None:
+        """``q_next``, or None when the general path must decide (:func:`advance_kernel`)."""
+        axes = self.task.axes
+        if type(axes) is not np.ndarray or type(error) is not np.ndarray or axes.shape != error.shape \
+                or axes.shape[0] != self._rows:
+            return None     # what numpy would broadcast, or refuse: the general path
+        done, q_next = advance_kernel(q, qdot, dt, tip_jacobian, self._rows, axes, error, check_singular)
+        return q_next if done else None
+
+    def evaluate(self, q, check_self: bool) -> tuple[KinematicState, ObstaclePairs, float | None,
+                                                     tuple[int, int] | None]:
+        """``(state, pairs, smallest clearance or None without pairs, self-collision hit)`` at
+        ``q``: :meth:`Robot.state` and the capsule pairs, bit for bit. The hit is
+        :func:`~fps_qp.geometry.first_chain_self_collision`'s on the solid links, ``(-1, -1)``
+        for none, or None when not checked (``check_self`` False, or a chain too short)."""
+        robot = self.robot
+        q = np.array(q, dtype=float)
+        joints = robot._pinocchio_pass(q)
+        J, tip_in, rotation_in, _ = robot._views
+        jw, tip, rotation, points, tip_jac = arrays = robot._state_arrays()
+        skew, offset, parallel = robot._kernel_axis
+        scene = self.pairs.scene
+        if scene.obstacles:
+            obstacles, radii, point, normal, clearance = pair_arrays(scene, robot.n, self.pairs.radii)
+        else:
+            obstacles, radii, point, normal, clearance = self._no_pairs
+        check = check_self and self._check_self
+        starts, ends = robot.solid_link_ends
+        smallest, i, j = evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, *arrays,
+                                           obstacles, radii, point, normal, clearance, starts, ends, check,
+                                           SELF_CONTACT_DISTANCE)
+        state = KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac, jacobian_world=jw,
+                               support=robot._support, tip_rotation=rotation)
+        pairs = pairs_of(obstacles.shape[0], point, normal, clearance)
+        hit = ((int(i), int(j)) if i >= 0 else (-1, -1)) if check else None
+        return state, pairs, (float(smallest) if clearance.size else None), hit
+
+
+def _robot_methods(robot: Robot) -> tuple:
+    """The robot's methods the fast tick stands in for (a test may swap one on the class)."""
+    cls = type(robot)
+    return cls.state, cls._pinocchio_pass, cls.integrate
+
+
+#: Robot's own methods, as this module was imported (a test may swap them on the class).
+_BUILT_IN = (Robot.state, Robot._pinocchio_pass, Robot.integrate)
+
+
+class _NoScene:
+    """A scene without obstacles (what :class:`CapsulePairs` reads of an empty one)."""
+
+    obstacles = ()
+
+
+_NO_SCENE = _NoScene()
