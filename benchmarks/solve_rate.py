@@ -12,7 +12,7 @@ when it is reached within the tolerance (5 mm; for a pose also 2 deg) inside the
 fault (a link crossing another, a solver failure) or the cap is a miss. Reported per arm,
 task and solver: success rate, median ticks and median wall time to converge (successes).
 
-WLN and FPS run on daqp with hard joint bounds at the default profile (``controller.gain``
+WLN and FPS run on daqp with hard joint bounds at the K = 10 profile (``controller.gain``
 10 1/s, ``dt`` 0.01 s, tip speed clipped at 0.5 m/s and 1 rad/s), and WLN once more with
 those clips lifted. Pink runs the same way: the same
 start, targets, ``dt``, tolerance, cap, the same fraction ``K dt`` of the error per tick
@@ -65,6 +65,7 @@ def arm_config(arm: str, method: str, task: str, controller: dict | None = None)
            "planner": {"algorithm": "none"},
            "controller": {"method": method, "solver": "daqp", "hard_joint_limits": True, "task": task,
                           "tolerance": TOLERANCE_M, "orientation_tolerance_deg": ORIENTATION_TOLERANCE_DEG,
+                          "gain": 10.0,   # pinned: the committed table's profile (the default before 0.5/dt)
                           **(controller or {})}}
     return config_from_dict(doc)
 

@@ -6,15 +6,17 @@
 #
 # Axes beyond the paper's: the form of the solve (the case-study configs' QP with hard joint
 # bounds, and the paper's closed form of Eq. 22) and the gain K of xdot = K e (the default
-# 10 1/s, and the slow profile 1 1/s, in which a waypoint takes tens of iterations, so that
-# FPS's counter has something to count; both are the project's choice, since the paper
+# step rule 0.5/dt, where a waypoint takes one to two iterations; 10 1/s, the default before
+# it; and the slow profile 1 1/s, in which a waypoint takes tens of iterations, so that
+# FPS's counter has something to count; all are the project's choice, since the paper
 # gives no step rule). Every FPS cell gets its constant-weight
 # control: WLN with the weights FPS ended with.
 name: case_studies
 description: >-
   Case studies 1 (20 links) and 2 (5 links): FPS against WLN with the case-study weights, in
   the case-study configs' QP form (Eq. 19 with hard joint bounds, daqp) and in the paper's
-  closed form (Eq. 22), at the default gain K = 10 1/s and in the slow profile K = 1 1/s.
+  closed form (Eq. 22), at the default step rule K = 0.5/dt (50 1/s at dt = 0.01 s), at K = 10 1/s
+  (the default before it) and in the slow profile K = 1 1/s.
   Each FPS cell also gets its constant-weight control (WLN at the weights FPS ended with).
 base: case_study_2.yaml
 set:                                 # pinned (the profile axis pins controller.gain)
@@ -24,6 +26,7 @@ jobs: 1
 budget_s: 120
 axes:
   profile:
+    K = 0.5/dt (default): {controller.gain: 50.0}
     K = 10 1/s: {controller.gain: 10.0}
     K = 1 1/s (slow profile): {controller.gain: 1.0}
   form:

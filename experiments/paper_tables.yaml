@@ -6,7 +6,8 @@
 #
 # The paper gives no step rule: K = 1 1/s (and FPS's max_count = 40) are the project's
 # choice, the "slow profile" in which a waypoint takes tens of iterations. The same tables
-# at the default K = 10 1/s: paper_tables_default_profile.yaml.
+# at the default step rule K = 0.5/dt: paper_tables_default_profile.yaml; at K = 10 1/s (the
+# default before it): paper_tables_k10.yaml.
 #
 # Results (runs.csv, summary.md, bar charts) go to experiments/results/paper_tables/; the
 # per-run files to its runs/ subdirectory (git-ignored). Re-running resumes.

@@ -1,5 +1,7 @@
-# Tables 1-4 of the paper (Sec. 5.3) at fps-qp's default gain K = 10 1/s: paper_tables.yaml
-# (the slow profile, K = 1 1/s) with only controller.gain changed.
+# Tables 1-4 of the paper (Sec. 5.3) at fps-qp's default step rule: a tick closes half the
+# error, K = 0.5/dt = 50 1/s at dt = 0.01 s (pinned, so that a later default does not move
+# these results): paper_tables.yaml (the slow profile, K = 1 1/s) with only controller.gain
+# changed. The same tables at K = 10 1/s (the default before): paper_tables_k10.yaml.
 #
 #   fps-qp compare experiments/paper_tables_default_profile.yaml
 #
@@ -9,14 +11,14 @@ name: paper_tables_default_profile
 description: >-
   Tables 1-4 of the paper: time of the IK loop and iterations of FPS, WLN, GGPM and CLIK on
   the 5- and 20-link arms for the obstacle influence d0 = 10-40 mm (one table per d0, as in
-  the paper), at the default gain K = 10 1/s (tolerance 5 mm, Wc = 2 per mm^2), every method in the paper's closed form (no
+  the paper), at the default step rule K = 0.5/dt = 50 1/s (tolerance 5 mm, Wc = 2 per mm^2), every method in the paper's closed form (no
   hard joint bounds). CLIK runs its own rule (K_P = 10 1/s plus the path's feed-forward).
   Each FPS cell also gets its constant-weight control: WLN with the weights FPS ended with.
 base: case_study_2.yaml
 set:
   controller.solver: closed-form       # the paper's Eq. (22) for FPS and WLN; GGPM and CLIK
   controller.hard_joint_limits: false  # are closed-form methods anyway
-  controller.gain: 10.0         # the default profile: a waypoint takes about 4 iterations
+  controller.gain: 50.0         # the default rule 0.5/dt at dt = 0.01 s, pinned: a waypoint takes one to two iterations
   controller.tolerance: 0.005   # 5 mm, as in the paper
   weights.obstacle: 2.0e6       # Wc = 2 per mm^2 (Tables 1-4), in 1/m^2
   fps.when_slow: decrease       # the paper's literal rule, pinned

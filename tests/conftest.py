@@ -54,7 +54,7 @@ class StepCase:
         self.state, self.pairs, self.dt = tick.state, tick.pairs, tick.dt
         self.task_jacobian = primary.jacobian(tick.state)
         self.error = primary.error(tick.state)
-        self.xdot = primary.commanded_velocity(tick.state)
+        self.xdot = primary.commanded_velocity(tick.state, tick.dt)
 
 
 def make_step(robot: Robot, q: np.ndarray, scene: Scene, target: np.ndarray | None = None,

@@ -16,7 +16,7 @@ def term_reference(task, tick: Tick) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(task, EndEffectorTask):
         J = task.jacobian(tick.state)
         W = task.weight * np.diag(task.axes)
-        return J.T @ W @ J, J.T @ W @ task.commanded_velocity(tick.state)
+        return J.T @ W @ J, J.T @ W @ task.commanded_velocity(tick.state, tick.dt)
     if isinstance(task, ObstacleTask):
         active = np.flatnonzero(tick.pairs.clearance < task.influence)
         if not active.size or task.influence <= 0:

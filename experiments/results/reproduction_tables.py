@@ -80,13 +80,16 @@ def table(header: list[str], body: list[list[str]]) -> str:
 
 # -- claim 1 ---------------------------------------------------------------------------------
 
+PROFILES = ("K = 0.5/dt (default)", "K = 10 1/s", "K = 1 1/s (slow profile)")   # case_studies.yaml's
+
+
 def claim1() -> str:
     data = rows("case_studies")
     body = []
     for arm, (paper_wln, paper_fps) in PAPER_CASE_STUDIES.items():
         body.append([arm, "**paper** (MATLAB, i7-3770)", f"{paper_wln}", f"{paper_fps}",
                      f"**{change(paper_fps, paper_wln)}**", "-", "-", "-", "-", "-", "-"])
-        for profile in ("K = 10 1/s", "K = 1 1/s (slow profile)"):
+        for profile in PROFILES:
             for form in ("QP + hard bounds (daqp)", "closed form (Eq. 22)"):
                 cell = dict(profile=profile, form=form, arm=arm)
                 wln, fps = select(data, method="WLN", **cell), select(data, method="FPS", **cell)
@@ -149,7 +152,7 @@ def tables_1_4(spec: str) -> str:
 def times_against_paper() -> str:
     """How many times shorter our loop times are than the paper's, per cell with a paper time."""
     ratios = {}
-    for spec in ("paper_tables", "paper_tables_default_profile"):
+    for spec in ("paper_tables", "paper_tables_k10", "paper_tables_default_profile"):
         data = rows(spec)
         for d0 in D0:
             for method, paper in PAPER_TABLES[d0].items():
@@ -160,12 +163,12 @@ def times_against_paper() -> str:
     data = rows("case_studies")
     for arm, paper in PAPER_CASE_STUDIES.items():
         for method, p in zip(("WLN", "FPS"), paper):
-            for profile in ("K = 10 1/s", "K = 1 1/s (slow profile)"):
+            for profile in PROFILES:
                 for form in ("QP + hard bounds (daqp)", "closed form (Eq. 22)"):
                     ours = median(select(data, method=method, arm=arm, profile=profile, form=form), "wall_time_s")
                     ratios[("case_studies", profile, form, method, arm)] = p / ours
     body = []
-    for spec in ("paper_tables", "paper_tables_default_profile", "case_studies"):
+    for spec in ("paper_tables", "paper_tables_k10", "paper_tables_default_profile", "case_studies"):
         values = [v for k, v in ratios.items() if k[0] == spec]
         low = min(ratios, key=lambda k: ratios[k] if k[0] == spec else float("inf"))
         high = max(ratios, key=lambda k: ratios[k] if k[0] == spec else 0.0)
@@ -177,13 +180,14 @@ def times_against_paper() -> str:
 # -- claim 3: the verdict from every profile ------------------------------------------------------
 
 def claim3() -> str:
-    slow, fast, variants = rows("paper_tables"), rows("paper_tables_default_profile"), rows("fps_variants")
+    slow, fast, variants = rows("paper_tables"), rows("paper_tables_k10"), rows("fps_variants")
+    one_step = rows("paper_tables_default_profile")
     default = "max 40, min 5, x1.5 (default)"
     body = []
     for d0 in D0:
         paper = [change(PAPER_TABLES[d0]["FPS"][i], PAPER_TABLES[d0]["WLN"][i]) for i in range(2)]
         line = [d0, " / ".join(paper)]
-        for data in (fast, slow):
+        for data in (one_step, fast, slow):
             parts = []
             for arm in ARMS:
                 wln = median(select(data, method="WLN", d0=d0, arm=arm), "iterations")
@@ -200,13 +204,14 @@ def claim3() -> str:
         line.append(" / ".join(parts))
         body.append(line)
     return table(["d0", "paper: FPS vs WLN, time, 5 / 20 links",
+                  "K = 0.5/dt (default), literal rule: FPS (const) vs WLN, iterations",
                   "K = 10, literal rule: FPS (const) vs WLN, iterations",
                   "K = 1, literal rule: FPS (const) vs WLN, iterations",
                   "K = 1, raise W when slow: FPS (const) vs WLN, iterations"], body)
 
 
 def claim3_times() -> str:
-    slow, fast = rows("paper_tables"), rows("paper_tables_default_profile")
+    slow, fast = rows("paper_tables"), rows("paper_tables_k10")
     body = []
     for d0 in D0:
         line = [d0]
@@ -306,7 +311,8 @@ def arms_3d(spec: str) -> str:
 
 
 TABLES = {"claim1": claim1, "tables_k1": lambda: tables_1_4("paper_tables"),
-          "tables_k10": lambda: tables_1_4("paper_tables_default_profile"), "claim3": claim3,
+          "tables_k10": lambda: tables_1_4("paper_tables_k10"),
+          "tables_default": lambda: tables_1_4("paper_tables_default_profile"), "claim3": claim3,
           "claim3_times": claim3_times, "claim2": claim2, "variants": variants,
           "times_against_paper": times_against_paper, "panda": lambda: arms_3d("panda"),
           "ur5": lambda: arms_3d("ur5")}

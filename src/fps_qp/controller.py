@@ -469,9 +469,13 @@ _add_reduce = np.add.reduce
 
 
 def _finite_vector(value: Sequence[float], size: int, name: str) -> np.ndarray:
-    vector = np.array(value, dtype=float).reshape(-1)
+    vector = np.array(value, dtype=float)
+    if vector.ndim != 1:
+        vector = vector.reshape(-1)
     if vector.size != size:
         raise ValueError(f"{name}: needs {size} values, got {vector.size}")
-    if not math.isfinite(_add_reduce(vector * 0.0)):     # 0 for every finite value, NaN else
+    # A finite sum has finite terms; a sum that is not may be finite values overflowing, so
+    # then ask again of vector * 0 (0 for every finite value, NaN else).
+    if not math.isfinite(_add_reduce(vector)) and not math.isfinite(_add_reduce(vector * 0.0)):
         raise ValueError(f"{name}: must be finite, got {vector.tolist()}")
     return vector

@@ -87,7 +87,7 @@ def _set_waypoint(controller: Controller, path: np.ndarray, wp: int, path_speed:
     space = controller.space
     row = path[wp]
     p = len(space.rows)
-    velocity = space.feedforward(path, wp, path_speed)
+    velocity = space.feedforward(path, wp, path_speed) if controller.method.reads_feedforward else None
     controller.set_target(row[:p], row[p:] if space.kind == "pose" else None, velocity)
 
 

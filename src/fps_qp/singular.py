@@ -148,7 +148,7 @@ class SingularEscape:
             return qdot                    # a minimum, not a saddle: nothing leads out
         direction = vectors[:, 0]
         direction = direction if direction[np.argmax(np.abs(direction))] > 0 else -direction
-        xdot = task.commanded_velocity(state)
+        xdot = task.commanded_velocity(state, tick.dt)
         decrease = math.sqrt(float(error.dot(task.axes * error)) * float(xdot.dot(task.axes * xdot))) * tick.dt
         step = min(math.sqrt(2 * decrease / -curvature), MAX_ESCAPE_STEP)
         chosen = self._signed(controller, tick, qdot, direction * (step / tick.dt))

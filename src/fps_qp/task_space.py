@@ -213,9 +213,10 @@ class TaskSpace:
         """
         out = np.zeros(self.dim)
         if 0 < wp < len(path) - 1:
-            seg = path[wp, :len(self.rows)] - path[wp - 1, :len(self.rows)]
+            p = 2 if self.kind == "planar" else 3     # len(self.rows), without the property (once a waypoint)
+            seg = path[wp, :p] - path[wp - 1, :p]
             length = math.sqrt(seg.dot(seg))      # np.linalg.norm's own sum, without its wrapper
             if length > 0:
-                out[:len(self.rows)] = seg * (path_speed / length)
+                out[:p] = seg * (path_speed / length)
         out.setflags(write=False)
         return out

@@ -141,7 +141,7 @@ def test_damper_rows_and_names(panda, form):
     assert len(names) == near.sum() and names[0].startswith("self_collision links ")
 
 
-def _fold_config(avoid: bool, form: str = "step"):
+def _fold_config(avoid: bool, form: str = "step", gain: float | None = 10.0):
     """The 5-link arm, folded, sent to a goal 5 cm above its base: its last links sweep
     across its first ones unless the dampers hold them apart."""
     return config_from_dict({
@@ -150,7 +150,7 @@ def _fold_config(avoid: bool, form: str = "step"):
         "scene": {"goal": [0.0, 0.05]},
         "planner": {"min_reach": 0.025},
         "controller": {"method": "wln", "solver": "daqp", "hard_joint_limits": True, "max_iterations": 3000,
-                       "self_collision_avoidance": avoid, "damper_form": form}})
+                       "self_collision_avoidance": avoid, "damper_form": form, "gain": gain}})
 
 
 def test_fold_collides_without_avoidance():
@@ -158,11 +158,14 @@ def test_fold_collides_without_avoidance():
     assert result.reason_code == "self_collision"
 
 
+@pytest.mark.parametrize("gain", [10.0, None], ids=["K=10", "default rule"])
 @pytest.mark.parametrize("form", ["step", "neo"])
-def test_fold_reaches_with_avoidance(tmp_path, form):
+def test_fold_reaches_with_avoidance(tmp_path, form, gain):
     """Reached, and at every iteration every link pair (every non-adjacent pair, by the
-    reference distance) is at least the safety distance apart, to first order."""
-    config = _fold_config(True, form)
+    reference distance) is at least the safety distance apart, to first order: the dampers
+    are linear, so a step dq may fall short by its second-order term, at most
+    |dq|^2 / 2 times the arm's length (the default rule's steps are about 5x K = 10's)."""
+    config = _fold_config(True, form, gain)
     result = fps_qp.run(config, out_dir=tmp_path)
     assert result.status == "reached", result.reason
     robot = build_robot(config)
@@ -174,7 +177,10 @@ def test_fold_reaches_with_avoidance(tmp_path, form):
                        for row in rows])
     i, j = np.triu_indices(robot.n, k=2)
     worst = _reference_distance(points, i, j, radii).min()
-    assert worst >= config.controller.self_collision_distance - FIRST_ORDER
+    qs = np.array([[float(row[f"joint{k + 1}"]) for k in range(robot.n)] for row in rows])
+    second_order = 0.5 * float((np.diff(qs, axis=0) ** 2).sum(axis=1).max()) * 5 * 0.067
+    tolerance = FIRST_ORDER if gain == 10.0 else second_order
+    assert worst >= config.controller.self_collision_distance - tolerance
 
 
 def test_config_keys_checked():

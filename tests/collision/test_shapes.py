@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import fps_qp
@@ -205,20 +205,26 @@ SHAPE_ENTRIES = {
 #: more than the curvature of a sphere: a link nearly parallel to a box face has its witness
 #: point jump from one end to the other, and the damper bounds only the current one (seen:
 #: 0.53 mm below a 10 mm safety distance for the hand at a box edge, one step, then recovered).
-DAMPER_TOLERANCE = 1e-3
+#: The miss grows with the step: at K = 10 1/s up to 0.53 mm was seen; at the default rule
+#: (K = 0.5/dt, the tip pushed at the 0.5 m/s clip against a box it cannot pass) 1.0 mm,
+#: against 0.39 mm at K = 10 in the same scene (box at (0.5, 0.25, 0.375), s = 0.0605).
+DAMPER_TOLERANCE = {10.0: 1e-3, None: 1.5e-3}
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(shape=st.sampled_from(sorted(SHAPE_ENTRIES)), x=st.floats(0.35, 0.5), y=st.floats(0.1, 0.3),
-       z=st.floats(0.3, 0.45), s=st.floats(0.04, 0.1), form=st.sampled_from(["step", "neo"]))
-def test_dampers_keep_clearance_of_every_shape(tmp_path, shape, x, y, z, s, form):
+       z=st.floats(0.3, 0.45), s=st.floats(0.04, 0.1), form=st.sampled_from(["step", "neo"]),
+       gain=st.sampled_from([10.0, None]))
+@example(shape="box", x=0.5, y=0.25, z=0.375, s=0.060546875, form="step", gain=None)
+def test_dampers_keep_clearance_of_every_shape(tmp_path, shape, x, y, z, s, form, gain):
     """The straight line to the goal through a shape near the arm's sweep: with dampers the
     clearance stays >= safety distance (to first order) at every iteration, or the run ends
     cleanly with solver_failed (or stalls on the obstacle: budget)."""
     entry = SHAPE_ENTRIES[shape](x, y, z, s)
     # no soft obstacle task: the dampers alone keep the links off the shape
     config = config_from_dict({**_base_config([entry], obstacle_dampers=True, damper_form=form, safety_distance=0.01,
-                                              damper_influence=0.05, max_iterations=500), "weights": {"obstacle": 0.0}})
+                                              damper_influence=0.05, max_iterations=500, gain=gain),
+                               "weights": {"obstacle": 0.0}})
     config = config.replace({"planner.algorithm": "none"})
     try:
         result = fps_qp.run(config)
@@ -229,7 +235,7 @@ def test_dampers_keep_clearance_of_every_shape(tmp_path, shape, x, y, z, s, form
         return
     assert result.reason_code in (None, "solver_failed", "budget"), result.reason
     if result.min_clearance_m is not None and result.iterations:
-        assert result.min_clearance_m >= 0.01 - DAMPER_TOLERANCE
+        assert result.min_clearance_m >= 0.01 - DAMPER_TOLERANCE[gain]
 
 
 @pytest.mark.parametrize("shape, where", [("box", (0.45, 0.2, 0.35, 0.07)), ("capsule", (0.45, 0.2, 0.35, 0.07)),
@@ -246,7 +252,7 @@ def test_dampers_are_what_keeps_the_links_off(shape, where):
         reasons.append(result.reason_code)
         clearances.append(result.min_clearance_m)
     assert reasons[0] == "collision"
-    assert reasons[1] != "collision" and clearances[1] >= 0.01 - DAMPER_TOLERANCE
+    assert reasons[1] != "collision" and clearances[1] >= 0.01 - DAMPER_TOLERANCE[None]   # the default rule
 
 
 def test_urdf_geometry_against_the_new_shapes(cube_file):

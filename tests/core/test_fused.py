@@ -177,6 +177,8 @@ RUNS = {
                                                   "controller.hard_joint_limits": False}, {}),
     "case_study_1 closed form wln": ("case_study_1", {"controller.solver": "closed-form", "controller.method": "wln",
                                                       "controller.hard_joint_limits": False}, {}),
+    "case_study_2 default step rule": ("case_study_2", {"controller.gain": None}, {"active": 5}),
+    "panda default step rule, step dampers": ("panda_spheres", {**DAMPERS, "controller.gain": None}, {"rows": 100}),
     "panda unplanned neo dampers wln": ("panda_spheres", {**UNPLANNED, "controller.damper_form": "neo",
                                                           "controller.damper_speed": 0.005,
                                                           "controller.method": "wln"}, {"rows": 500, "active": 300}),
@@ -323,7 +325,7 @@ def _tasks(rng: np.random.Generator, robot: Robot, state) -> list[Task]:
     space = TaskSpace("planar" if robot.is_planar else "position")
     rows = len(space.rows)
     axes = None if rng.random() < 0.5 else rng.choice([0.0, 0.3, 1.0, 2.0], size=rows)
-    primary = EndEffectorTask(10.0 ** rng.uniform(3, 6), space, axes, gain=float(rng.uniform(1, 80)),
+    primary = EndEffectorTask(10.0 ** rng.uniform(3, 6), space, axes, gain=None if rng.random() < 0.2 else float(rng.uniform(1, 80)),
                               max_tip_speed=float(rng.choice([0.05, 0.5, np.inf])))
     primary.set_target(state.tip[:rows] + rng.normal(0, 0.1, rows))
     tasks = [primary]

@@ -242,7 +242,7 @@ def test_the_task_commands_the_rule_at_its_error(arm5) -> None:
     for _ in range(50):
         state = arm5.state(rng.uniform(arm5.lower, arm5.upper))
         task.set_target(rng.uniform(-0.3, 0.3, 2))
-        assert_bits(task.commanded_velocity(state), commanded_reference(task.error(state), 30.0, 0.2))
+        assert_bits(task.commanded_velocity(state, 0.01), commanded_reference(task.error(state), 30.0, 0.2))
 
 
 # -- the controller's distance cache and the task's Jacobian cache ----------------------------

@@ -45,7 +45,7 @@ def printed() -> dict[str, list[list[str]]]:
 
 # The printed tables REPRODUCTION.md shows verbatim: (table name, index of the table).
 SHOWN = [("claim1", 0), ("tables_k1", 0), ("tables_k1", 1), ("tables_k1", 2), ("tables_k1", 3),
-         ("tables_k10", 0), ("tables_k10", 1), ("claim3", 0), ("claim2", 0), ("claim2", 2),
+         ("tables_k10", 0), ("tables_k10", 1), ("tables_default", 0), ("tables_default", 1), ("claim3", 0), ("claim2", 0), ("claim2", 2),
          ("variants", 0), ("variants", 1), ("variants", 2)]
 
 

@@ -135,7 +135,9 @@ class ControllerConfig:
     max_wall_time_s: float = _f(600.0, "wall-time budget of the IK loop", "s", lo=0, lo_open=True)
     stall_iterations: int = _f(5000, "fail (budget) after this many iterations without getting closer to the waypoint; 0 = never", lo=0)
     dt: float = _f(0.01, "integration step", "s", lo=0, lo_open=True)
-    gain: float = _f(10.0, "K of the common rule xdot = K (x_d - x); 10 as CLIK's K_P", "1/s", lo=0, lo_open=True)
+    gain: float | None = _f(None, "K of the common rule xdot = K (x_d - x), clipped to max_tip_speed; default (null) 0.5/dt, "
+                            "a step closes half the error (Pink's and mink's task gain 0.5); the experiments pin 10 (the default before) or 1 (the slow profile)",
+                            "1/s", lo=0, lo_open=True)
     max_tip_speed: float = _f(0.5, "clip of the commanded end-effector speed", "m/s", lo=0, lo_open=True)
     path_speed: float = _f(0.05, "CLIK's feed-forward speed along the path", "m/s", lo=0)
     hard_joint_limits: bool = _f(False, "QP only: box bounds keep every joint inside its limits")
@@ -225,12 +227,14 @@ SECTIONS = {"robot": RobotConfig, "scene": SceneConfig, "planner": PlannerSettin
 
 
 WHEN_SLOW_DOC = (
-    "what FPS does to W when a waypoint is slow: `decrease` (the paper's literal rule) or `increase`. `decrease` stays "
-    "the default because it needs fewer iterations at the default gain (K = 10); FPS/daqp iterations, decrease vs "
-    "increase (`fps-qp run experiments/<config>.yaml --set fps.when_slow=... --set controller.gain=K`): "
-    "case_study_1 (20 links) 609 vs 1295 at K = 10, 6285 vs 6416 at K = 1; case_study_2 (5 links) 623 vs 1329 "
-    "at K = 10, 33681 vs 6510 at K = 1; panda_spheres 688 vs 749; ur5_shelf 534 vs 534 (K = 10). `increase` wins "
-    "only on 5 links at K = 1.")
+    "what FPS does to W when a waypoint is slow: `decrease` (the paper's literal rule) or `increase`. `decrease` is "
+    "the default because it needs fewer iterations at the default step rule (K = 0.5/dt), where a waypoint takes one to two "
+    "iterations, so that its fast branch raises W; FPS/daqp iterations, decrease vs increase (`fps-qp run "
+    "experiments/<config>.yaml --set fps.when_slow=... --set controller.gain=K`): at K = 0.5/dt = 50, case_study_1 "
+    "(20 links) 123 vs 311, case_study_2 (5 links) 126 vs 653, panda_spheres 107 vs 662, panda_table 99 vs 686, "
+    "ur5_shelf 97 vs 116; at K = 10, case_study_1 609 vs 1295, case_study_2 623 vs 1329, panda_spheres 688 vs 749, "
+    "ur5_shelf 534 vs 534; at K = 1, case_study_1 6285 vs 6416, case_study_2 33681 vs 6510. `increase` wins only on "
+    "5 links at K = 1.")
 """The documentation of ``fps.when_slow``, with the measurements that chose its default."""
 
 

@@ -31,6 +31,9 @@ class Method:
             it for a QP solver or hard limits is refused.
         config_sections: The method-specific config sections it reads (``fps``,
             ``gradient``): a run's identity leaves the others out.
+        reads_feedforward: Whether a solve reads the target's feed-forward velocity
+            (``EndEffectorTask.feedforward``, CLIK's ``xdot_d``); the offline loop works it
+            out for each waypoint only then. True unless a method says it does not.
     """
 
     name = "method"
@@ -43,6 +46,7 @@ class Method:
     uses_limits = False
     closed_form_only = False
     config_sections: tuple[str, ...] = ()
+    reads_feedforward = True
 
     @classmethod
     def from_config(cls, config: "Config", robot: "Robot", tasks: "list[Task]") -> "Method":

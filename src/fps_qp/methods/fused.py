@@ -314,7 +314,7 @@ class FusedQp:
         for k, task in enumerate(self.tasks):
             weights[k] = task.weight
         primary = self._primary
-        f[0], f[1] = primary.gain, primary.max_tip_speed
+        f[0], f[1] = primary.gain_at(tick.dt), primary.max_tip_speed
         if self._obstacle is not None:
             f[2] = self._obstacle.influence
         if self._joint_limit is not None:

@@ -71,6 +71,7 @@ class GradientProjection(Method):
     """
 
     name = "ggpm"
+    reads_feedforward = False      # v is the common rule; CLIK's adds the feed-forward
     closed_form_only = True
     config_sections = ("gradient",)
 
@@ -96,7 +97,7 @@ class GradientProjection(Method):
 
     def primary_velocity(self, task: EndEffectorTask, tick: Tick) -> np.ndarray:
         """``v`` of the primary term: the common commanded velocity."""
-        return task.commanded_velocity(tick.state)
+        return task.commanded_velocity(tick.state, tick.dt)
 
     def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:
         task = end_effector_task(tasks)
@@ -123,6 +124,7 @@ class ClosedLoopInverseKinematics(GradientProjection):
     """
 
     name = "clik"
+    reads_feedforward = True
 
     def __init__(self, potential: SecondaryPotential, alpha: float, damping: float, kp: float = 10.0,
                  max_tip_speed: float = np.inf) -> None:

@@ -26,6 +26,7 @@ class WeightedLeastNorm(Method):
     """
 
     name = "wln"
+    reads_feedforward = False
 
     def __init__(self, profile: SolverProfile | None = None) -> None:
         self.profile = profile

@@ -11,7 +11,13 @@ from ..robot import KinematicState
 from ..task_space import TaskSpace
 from .base import Task, Tick
 
-__all__ = ["EndEffectorTask", "end_effector_task"]
+__all__ = ["EndEffectorTask", "end_effector_task", "STEP_FRACTION"]
+
+#: The default step rule's ``K dt``: the fraction of the error one tick closes. A waypoint
+#: 2 mm on then takes one to two iterations (five times fewer than ``K = 10 1/s`` at
+#: ``dt = 0.01 s``, with the same clearance and limits); the full step (1.0) chatters against
+#: the neo dampers' rows and stalls where the half step reaches (issue 12's note).
+STEP_FRACTION = 0.5
 
 
 @jit
@@ -64,7 +70,9 @@ class EndEffectorTask(Task):
             :meth:`~fps_qp.task_space.TaskSpace.default_axes`: ``I`` (the paper's ``W = w I``)
             for a planar or position task; for a pose, rotation factors that make an error
             at ``tolerance`` and one at the orientation tolerance cost the same.
-        gain: ``K`` [1/s].
+        gain: ``K`` [1/s]; None (the default) is :data:`STEP_FRACTION` ``/ dt`` of each
+            tick: a step closes half the error, as far as ``max_tip_speed`` allows (Pink's
+            and mink's task gain, a fraction of the error per step, at 0.5).
         max_tip_speed: Clip of the commanded linear velocity [m/s].
         tolerance: The position tolerance the default rotation factors are matched to [m].
     """
@@ -72,7 +80,7 @@ class EndEffectorTask(Task):
     name = "primary"
 
     def __init__(self, weight: float, space: TaskSpace | None = None, axes: np.ndarray | None = None,
-                 gain: float = 10.0, max_tip_speed: float = 0.5, tolerance: float = 0.005) -> None:
+                 gain: float | None = None, max_tip_speed: float = 0.5, tolerance: float = 0.005) -> None:
         super().__init__(weight)
         self.space = space or TaskSpace()
         dim = self.space.dim
@@ -80,10 +88,12 @@ class EndEffectorTask(Task):
         if self.axes.shape != (dim,):
             raise ValueError(f"weights.task_axes has {self.axes.size} values; the {self.space.kind} task has "
                              f"{dim} rows")
-        self.gain = float(gain)
+        self.gain = None if gain is None else float(gain)
         self.max_tip_speed = float(max_tip_speed)
         self.target: np.ndarray | None = None
-        self.feedforward = np.zeros(dim)
+        self._no_feedforward = np.zeros(dim)
+        self._no_feedforward.setflags(write=False)    # shared by every target without one
+        self.feedforward = self._no_feedforward
         self._error_of: tuple[KinematicState, np.ndarray] | None = None
         self._jacobian_of: tuple[KinematicState, np.ndarray] | None = None
 
@@ -91,7 +101,7 @@ class EndEffectorTask(Task):
         """Track ``target`` (a row of the task's width: x, y[, z][, qx, qy, qz, qw]) with the
         optional feed-forward velocity [m/s] (CLIK's ``xdot_d``)."""
         self.target = np.asarray(target, dtype=float)
-        self.feedforward = np.zeros(self.space.dim) if feedforward is None else np.asarray(feedforward, dtype=float)
+        self.feedforward = self._no_feedforward if feedforward is None else np.asarray(feedforward, dtype=float)
         self._error_of = self._jacobian_of = None
 
     def error(self, state: KinematicState) -> np.ndarray:
@@ -116,15 +126,21 @@ class EndEffectorTask(Task):
         self._jacobian_of = (state, jacobian)
         return jacobian
 
-    def commanded_velocity(self, state: KinematicState) -> np.ndarray:
-        """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule)."""
+    def gain_at(self, dt: float) -> float:
+        """``K`` [1/s] of a tick of ``dt`` [s]: ``gain``, or ``STEP_FRACTION / dt`` when it is None."""
+        return STEP_FRACTION / dt if self.gain is None else self.gain
+
+    def commanded_velocity(self, state: KinematicState, dt: float) -> np.ndarray:
+        """``xdot = K e``, clipped to ``max_tip_speed`` [m/s] (the common rule), for a tick
+        of ``dt`` [s]."""
+        gain = self.gain_at(dt)
         if self.space.kind == "pose":
-            return self.space.commanded(self.error(state), self.gain, self.max_tip_speed)
-        return commanded(self.error(state), self.gain, self.max_tip_speed)
+            return self.space.commanded(self.error(state), gain, self.max_tip_speed)
+        return commanded(self.error(state), gain, self.max_tip_speed)
 
     def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         state = tick.state
-        primary_terms(self.jacobian(state), self.axes, self.commanded_velocity(state), self.weight, H, c)
+        primary_terms(self.jacobian(state), self.axes, self.commanded_velocity(state, tick.dt), self.weight, H, c)
 
 
 def end_effector_task(tasks) -> EndEffectorTask:
