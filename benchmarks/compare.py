@@ -27,7 +27,7 @@ CASES = [
     ("case_study_2", "paper profile, daqp + bounds", ["controller.gain=1"]),
     ("case_study_1", "paper profile, closed form",
      ["controller.gain=1", "controller.solver=closed-form", "controller.hard_joint_limits=false"]),
-    ("case_study_2", "default profile, closed form",
+    ("case_study_2", "K = 10 profile, closed form",
      ["controller.solver=closed-form", "controller.hard_joint_limits=false"]),
 ]
 

@@ -300,9 +300,9 @@ def section_cases(log) -> list[dict]:
     variants = [
         ("paper profile, closed form", {"controller.gain": 1, "controller.solver": "closed-form",
                                         "controller.hard_joint_limits": False}),
-        ("default profile, closed form", {"controller.solver": "closed-form", "controller.hard_joint_limits": False}),
+        ("K = 10 profile, closed form", {"controller.solver": "closed-form", "controller.hard_joint_limits": False}),
         ("paper profile, daqp + bounds", {"controller.gain": 1}),
-        ("default profile, daqp + bounds", {}),
+        ("K = 10 profile, daqp + bounds", {}),
     ]
     for case in ("case_study_1", "case_study_2"):
         for label, overrides in variants:

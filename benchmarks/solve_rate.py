@@ -13,8 +13,9 @@ fault (a link crossing another, a solver failure) or the cap is a miss. Reported
 task and solver: success rate, median ticks and median wall time to converge (successes).
 
 WLN and FPS run on daqp with hard joint bounds at the K = 10 profile (``controller.gain``
-10 1/s, ``dt`` 0.01 s, tip speed clipped at 0.5 m/s and 1 rad/s), and WLN once more with
-those clips lifted. Pink runs the same way: the same
+10 1/s, ``dt`` 0.01 s, tip speed clipped at 0.5 m/s and 1 rad/s), and WLN twice more: with
+those clips lifted, and at the library's default step rule (K = 0.5/dt, clips kept). Pink
+runs the same way: the same
 start, targets, ``dt``, tolerance, cap, the same fraction ``K dt`` of the error per tick
 (FrameTask gain), damping lambda / W, ConfigurationLimit (gain 1), daqp; it has no tip
 speed clip and checks no collision. ``--pink-gain 1`` adds Pink at its own default gain.
@@ -55,6 +56,7 @@ ORIENTATION_TOLERANCE_DEG = 2.0
 #: fps-qp's tip-speed clips lifted (Pink has none): the same step rule as Pink's, to tell the
 #: clip's share of the ticks from the solver's.
 UNCLIPPED = {"max_tip_speed": 1.0e3, "max_tip_angular_speed": 1.0e3}
+DEFAULT_RULE = {"gain": None}     # the library's default step rule, K = 0.5/dt
 
 
 def arm_config(arm: str, method: str, task: str, controller: dict | None = None):
@@ -200,12 +202,14 @@ def main(argv=None) -> int:
         robot = Robot.from_example_robot_data(arm)
         _, positions, quats = random_targets(robot, args.targets, args.seed)
         for task in args.tasks.split(","):
-            solvers = [("WLN", "wln"), ("FPS", "fps"), ("WLN, no speed clip", "wln unclipped"), ("Pink", None)]
+            solvers = [("WLN", "wln"), ("FPS", "fps"), ("WLN, no speed clip", "wln unclipped"),
+                       ("WLN, K = 0.5/dt", "wln default"), ("Pink", None)]
             if args.pink_gain is not None:
                 solvers.append((f"Pink (gain {args.pink_gain:g})", args.pink_gain))
             for label, method in solvers:
                 fps_method = method.split()[0] if isinstance(method, str) else "wln"
-                config = arm_config(arm, fps_method, task, UNCLIPPED if str(method).endswith("unclipped") else None)
+                variant = {"unclipped": UNCLIPPED, "default": DEFAULT_RULE}.get(str(method).split()[-1])
+                config = arm_config(arm, fps_method, task, variant)
                 t0 = time.time()
                 if isinstance(method, str):
                     res = run_fps_qp(config, positions, quats, task, args.cap)

@@ -204,6 +204,12 @@ class Controller:
         return self.robot.joint_names
 
     @property
+    def reads_feedforward(self) -> bool:
+        """Whether the method or a task reads the target's feed-forward velocity (the
+        ``velocity`` of :meth:`set_target`); a waypoint follower may skip it otherwise."""
+        return self.method.reads_feedforward or any(task.reads_feedforward for task in self.tasks)
+
+    @property
     def space(self):
         """The end-effector task's :class:`~fps_qp.task_space.TaskSpace`."""
         return self.target_task.space

@@ -24,11 +24,11 @@ import math
 import numpy as np
 
 from .compiled import COMPILED, jit
-from .faults import CapsulePairs
+from .faults import CapsulePairs, checks_self_collision
 from .geometry import SELF_CONTACT_DISTANCE, ObstaclePairs, chain_collision_kernel, pair_arrays, pairs_kernel, pairs_of
 from .kinematics import integrated, state_kernel
 from .robot import KinematicState, Robot
-from .singular import SINGULAR_COSINE, SingularEscape, singular_cosine
+from .singular import SingularEscape, is_singular
 from .task_space import TaskSpace
 from .tasks.primary import EndEffectorTask
 
@@ -73,7 +73,7 @@ def advance_kernel(q, qdot, dt, tip_jacobian, rows, axes, error, check_singular)
     """
     if surely_finite_sum(qdot) != 1:
         return False, q
-    if check_singular and singular_cosine(tip_jacobian[:rows], axes, error) <= SINGULAR_COSINE:
+    if check_singular and is_singular(tip_jacobian[:rows], axes, error):
         return False, q
     q_next = integrated(q, qdot, dt)
     if surely_finite_sum(q_next) != 1:
@@ -127,15 +127,14 @@ class FastTick:
         self.robot, self.pairs, self.task, self.singular = robot, pairs, task, singular
         self.space = task.space
         self._robot_methods = _robot_methods(robot)
-        state, pinocchio_pass, integrate = self._robot_methods
-        self.evaluates = COMPILED and (state is _BUILT_IN[0] and pinocchio_pass is _BUILT_IN[1]
+        state, pinocchio_pass, integrate, overridden = self._robot_methods
+        self.evaluates = COMPILED and not overridden and (state is _BUILT_IN[0] and pinocchio_pass is _BUILT_IN[1]
                                        and robot._views is not None and type(pairs) is CapsulePairs)
-        self.advances = COMPILED and (integrate is _BUILT_IN[2] and type(task) is EndEffectorTask
+        self.advances = COMPILED and not overridden and (integrate is _BUILT_IN[2] and type(task) is EndEffectorTask
                          and type(self.space) is TaskSpace and self.space.kind != "pose"
                          and type(singular) is SingularEscape)
         self._rows = len(self.space.rows)
-        starts = robot.solid_link_ends[0]
-        self._check_self = robot.n >= 3 and starts.size >= 3   # what configuration_faults checks
+        self._check_self = checks_self_collision(robot)
         if self.evaluates:   # the kernel's arrays for a scene without obstacles: never written
             self._no_pairs = pair_arrays(_NO_SCENE, robot.n, pairs.radii)
 
@@ -185,9 +184,15 @@ class FastTick:
 
 
 def _robot_methods(robot: Robot) -> tuple:
-    """The robot's methods the fast tick stands in for (a test may swap one on the class)."""
+    """The robot's methods the fast tick stands in for, and whether the instance overrides
+    one of them (a test may swap one on the class, a user on the instance)."""
     cls = type(robot)
-    return cls.state, cls._pinocchio_pass, cls.integrate
+    own = getattr(robot, "__dict__", {})
+    return cls.state, cls._pinocchio_pass, cls.integrate, any(name in own for name in _STOOD_IN)
+
+
+#: The names of those methods.
+_STOOD_IN = ("state", "_pinocchio_pass", "integrate")
 
 
 #: Robot's own methods, as this module was imported (a test may swap them on the class).

@@ -15,7 +15,7 @@ from .geometry import ObstaclePairs, first_chain_self_collision, link_obstacle_p
 from .robot import KinematicState, Robot
 from .scene import Scene
 
-__all__ = ["CapsulePairs", "capsule_pairs", "configuration_faults"]
+__all__ = ["CapsulePairs", "capsule_pairs", "checks_self_collision", "configuration_faults"]
 
 
 class CapsulePairs:
@@ -59,6 +59,12 @@ def _obstacle_fault(pairs: ObstaclePairs) -> tuple[str, str] | None:
                          f"by {-pairs.clearance[worst] * 1e6:.1f} um")
 
 
+def checks_self_collision(robot: Robot) -> bool:
+    """Whether :func:`configuration_faults` looks for crossing links on this arm: three
+    solid links or more (two, or two joints, never cross)."""
+    return robot.n >= 3 and robot.solid_link_ends[0].size >= 3
+
+
 def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePairs,
                          check_self: bool = True, min_clearance: float | None = math.nan,
                          self_hit: tuple[int, int] | None = None) -> tuple[str, str] | None:
@@ -79,7 +85,7 @@ def configuration_faults(robot: Robot, state: KinematicState, pairs: ObstaclePai
         fault = _obstacle_fault(pairs)
         if fault is not None:
             return fault
-    if check_self and robot.n >= 3:
+    if check_self and checks_self_collision(robot):
         if self_hit is None:
             starts, ends = robot.solid_link_ends
             hit = first_chain_self_collision(state.joint_points, starts, ends)

@@ -83,11 +83,12 @@ class _Record:
             self.min_clear = min(self.min_clear, step.min_clearance_m)
 
 
-def _set_waypoint(controller: Controller, path: np.ndarray, wp: int, path_speed: float) -> None:
+def _set_waypoint(controller: Controller, path: np.ndarray, wp: int, path_speed: float,
+                  feedforward: bool = True) -> None:
     space = controller.space
     row = path[wp]
     p = len(space.rows)
-    velocity = space.feedforward(path, wp, path_speed) if controller.method.reads_feedforward else None
+    velocity = space.feedforward(path, wp, path_speed) if feedforward else None
     controller.set_target(row[:p], row[p:] if space.kind == "pose" else None, velocity)
 
 
@@ -109,7 +110,8 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
     wp = on_wp = 0
     best_error, best_at = np.inf, 0      # closest approach to the current waypoint, and when
     code = reason = None
-    _set_waypoint(controller, path, 0, settings.path_speed)
+    feedforward = controller.reads_feedforward   # the path's velocity, only for those who read it
+    _set_waypoint(controller, path, 0, settings.path_speed, feedforward)
     # Compile or load the kernels before the clock starts, so that a machine's first run
     # does not time numba's compilation as IK work.
     controller.warm_up(q, dt)
@@ -131,7 +133,7 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
             wp += 1
             if wp == len(path):
                 return finish()
-            _set_waypoint(controller, path, wp, settings.path_speed)
+            _set_waypoint(controller, path, wp, settings.path_speed, feedforward)
             continue
         if distance < best_error - 1e-6:
             best_error, best_at = distance, on_wp

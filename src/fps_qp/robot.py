@@ -148,7 +148,7 @@ class Robot:
         from .compiled import interpreted
 
         self._pin = pinocchio
-        self._kinematics = kinematics   # its kernel looked up per call: a test may swap it for its Python
+        self._kinematics = kinematics   # looked up per call (a test may swap the kernel; a tick's fast path does not see it)
         self._integrated = interpreted(kinematics.integrated)   # numpy's expression, without a call into numba
         model = _reduce_to_chain(model, end_effector, locked_q or {})
         continuous = []

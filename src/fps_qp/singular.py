@@ -51,7 +51,7 @@ if TYPE_CHECKING:
     from .controller import Controller
     from .tasks.base import Tick
 
-__all__ = ["MAX_ESCAPE_STEP", "SINGULAR_COSINE", "SingularEscape", "error_hessian", "singular_cosine"]
+__all__ = ["MAX_ESCAPE_STEP", "SINGULAR_COSINE", "SingularEscape", "error_hessian", "is_singular", "singular_cosine"]
 
 #: The weighted error counts as singular at or below this ratio (see the module's text).
 SINGULAR_COSINE = 1e-3
@@ -79,6 +79,14 @@ def singular_cosine(J, axes, error):  # pragma: no cover - compiled
         norm += axes[r] * error[r] * error[r]
     scale = math.sqrt(frobenius * norm)
     return math.sqrt(gradient) / scale if scale > 0 else 1.0
+
+
+@jit
+def is_singular(J, axes, error):  # pragma: no cover - compiled
+    """Whether the weighted error is singular: :func:`singular_cosine` not above
+    :data:`SINGULAR_COSINE` (a NaN cosine, from squares that overflow, counts as singular).
+    The one test of the escape and of the compiled tick (:mod:`fps_qp.fast_tick`)."""
+    return not singular_cosine(J, axes, error) > SINGULAR_COSINE
 
 
 def error_hessian(controller: "Controller", q: np.ndarray) -> np.ndarray:
@@ -134,13 +142,13 @@ class SingularEscape:
     def warm_up(controller: "Controller", tick: "Tick") -> None:
         """Compile or load the check every tick runs (no escape, no state change)."""
         task = controller.target_task
-        singular_cosine(np.ascontiguousarray(task.jacobian(tick.state)), task.axes, task.error(tick.state))
+        is_singular(np.ascontiguousarray(task.jacobian(tick.state)), task.axes, task.error(tick.state))
 
     def resolve(self, controller: "Controller", tick: "Tick", qdot: np.ndarray, error: np.ndarray) -> np.ndarray:
         """``qdot``, or ``qdot`` plus an escape velocity when the error is singular."""
         task = controller.target_task
         state = tick.state
-        if singular_cosine(np.ascontiguousarray(task.jacobian(state)), task.axes, error) > SINGULAR_COSINE:
+        if not is_singular(np.ascontiguousarray(task.jacobian(state)), task.axes, error):
             return qdot
         eigenvalues, vectors = np.linalg.eigh(error_hessian(controller, state.q))
         curvature = float(eigenvalues[0])

@@ -78,8 +78,10 @@ def _advance_reference(q, qdot, dt, J, rows, axes, error, check_singular):
     with np.errstate(all="ignore"):
         if not math.isfinite(np.add.reduce(qdot)):
             return False, None
-        if check_singular and interpreted(singular_cosine)(np.ascontiguousarray(J[:rows]), axes, error) \
-                <= SINGULAR_COSINE:
+        # SingularEscape.resolve integrates without an escape only above the threshold: a
+        # NaN cosine (squares that overflow) is singular there
+        if check_singular and not interpreted(singular_cosine)(np.ascontiguousarray(J[:rows]), axes, error) \
+                > SINGULAR_COSINE:
             return False, None
         q_next = q + qdot * dt
         return math.isfinite(np.add.reduce(q_next)), q_next
@@ -350,6 +352,30 @@ def test_a_non_finite_velocity_and_configuration_are_the_general_paths(monkeypat
     assert [f[0][0] if f[0] else None for f in fast][:2] == ["non_finite", "non_finite"]
 
 
+def test_a_nan_singular_cosine_is_singular_on_both_paths(monkeypatch) -> None:
+    """Finite task axes whose squares overflow make the singular cosine NaN: the escape
+    reads it as singular (it integrates only above the threshold), and so must the fast tick
+    (found by the review: the kernel read NaN as not singular and skipped the escape)."""
+    def one():
+        robot = Robot.planar_chain(5, 0.067)
+        task = EndEffectorTask(1e-195, axes=np.array([1e200, 1e200]))
+        controller = fps_qp.Controller(robot, Scene(goal=np.array([0.1, 0.15])), [task, DampingTask(1e-3)],
+                                       q0=np.radians([10, 20, 30, 20, 10]))
+        state = controller.evaluate(controller.q0).state
+        with np.errstate(all="ignore"):
+            cosine = singular_cosine(np.ascontiguousarray(task.jacobian(state)), task.axes, task.error(state))
+            step = controller.step(controller.q0, 0.01)
+        return cosine, bits(step.qdot), step.fault, controller.singular.escapes
+
+    fast = one()
+    with monkeypatch.context() as patch:
+        _general(patch)
+        general = one()
+    assert math.isnan(fast[0])
+    assert fast[1:] == general[1:]
+    assert general[3] == 1          # the escape ran: the case is the one it claims
+
+
 def test_a_singular_start_escapes_as_the_general_path(monkeypatch) -> None:
     """The stretched arm, its target back along it: the fast tick's check hands the tick to
     the escape (tests/core/test_singular_start.py), as the general path does."""
@@ -431,6 +457,22 @@ def test_a_robot_method_swapped_on_the_class_is_called(monkeypatch) -> None:
     real_state, real_integrate = Robot.state, Robot.integrate
     monkeypatch.setattr(Robot, "state", lambda self, q: calls.append("state") or real_state(self, q))
     monkeypatch.setattr(Robot, "integrate", lambda self, *a: calls.append("integrate") or real_integrate(self, *a))
+    controller.step(step.q_next, 0.01)
+    assert calls == ["integrate", "state"]
+    assert not controller._fast.evaluates and not controller._fast.advances
+
+
+@needs_numba
+def test_a_robot_method_set_on_the_instance_is_called() -> None:
+    """A ``state`` or ``integrate`` set on the robot itself (not its class) is what the next
+    tick runs, as it was before the fast tick (found by the review)."""
+    controller = fps_qp.Controller.from_config(fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml"))
+    step = controller.step(controller.q0, 0.01)
+    assert controller._fast.evaluates and controller._fast.advances
+    robot, calls = controller.robot, []
+    real_state, real_integrate = robot.state, robot.integrate
+    robot.state = lambda q: calls.append("state") or real_state(q)
+    robot.integrate = lambda *a: calls.append("integrate") or real_integrate(*a)
     controller.step(step.q_next, 0.01)
     assert calls == ["integrate", "state"]
     assert not controller._fast.evaluates and not controller._fast.advances

@@ -57,3 +57,36 @@ def test_the_default_rule_follows_a_path_in_fewer_iterations_keeping_clearance_a
     assert default.min_clearance_m >= before.min_clearance_m - 0.002
     assert default.max_joint_limit_excess_rad == 0.0
     assert default.final_error_m <= base.controller.tolerance
+
+
+def test_the_loop_gives_the_feedforward_to_whoever_reads_it() -> None:
+    """The loop works out the path's feed-forward only for a method or task that reads it:
+    CLIK, and a task of one's own (found by the review: a method flag alone starved a user's
+    task under WLN)."""
+    from fps_qp.tasks import Task
+    from fps_qp.tasks.base import Objective
+
+    class Recording(Task):           # a task of one's own, reading the primary's feed-forward
+        name = "recording"
+
+        def __init__(self, primary) -> None:
+            super().__init__(0.0)
+            self.primary, self.seen = primary, []
+
+        def compute_qp_objective(self, tick) -> Objective:
+            self.seen.append(self.primary.feedforward.copy())
+            return Objective(np.zeros((tick.n, tick.n)), np.zeros(tick.n))
+
+    config = fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml", {"controller.method": "wln"})
+    built = build_controller(config)
+    assert not built.reads_feedforward
+    assert build_controller(config.replace({"controller.method": "clik", "controller.solver": "closed-form",
+                                            "controller.hard_joint_limits": False})).reads_feedforward
+    recording = Recording(built.target_task)
+    controller = fps_qp.Controller(built.robot, built.scene, [*built.tasks, recording], built.limits, built.method,
+                                   q0=built.q0, tolerance=built.tolerance)
+    assert controller.reads_feedforward
+    result = fps_qp.run(config, controller=controller)
+    assert result.status == "reached"
+    speeds = [float(np.linalg.norm(v)) for v in recording.seen]
+    assert max(speeds) == pytest.approx(config.controller.path_speed) and min(speeds) >= 0.0

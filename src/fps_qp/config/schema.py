@@ -136,7 +136,7 @@ class ControllerConfig:
     stall_iterations: int = _f(5000, "fail (budget) after this many iterations without getting closer to the waypoint; 0 = never", lo=0)
     dt: float = _f(0.01, "integration step", "s", lo=0, lo_open=True)
     gain: float | None = _f(None, "K of the common rule xdot = K (x_d - x), clipped to max_tip_speed; default (null) 0.5/dt, "
-                            "a step closes half the error (Pink's and mink's task gain 0.5); the experiments pin 10 (the default before) or 1 (the slow profile)",
+                            "a step closes half the error (Pink's and mink's task gain 0.5); the experiments pin 10 (the default before), 1 (the slow profile) or 50 (this rule at dt = 0.01 s)",
                             "1/s", lo=0, lo_open=True)
     max_tip_speed: float = _f(0.5, "clip of the commanded end-effector speed", "m/s", lo=0, lo_open=True)
     path_speed: float = _f(0.05, "CLIK's feed-forward speed along the path", "m/s", lo=0)

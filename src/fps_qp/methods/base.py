@@ -33,7 +33,8 @@ class Method:
             ``gradient``): a run's identity leaves the others out.
         reads_feedforward: Whether a solve reads the target's feed-forward velocity
             (``EndEffectorTask.feedforward``, CLIK's ``xdot_d``); the offline loop works it
-            out for each waypoint only then. True unless a method says it does not.
+            out for each waypoint only when the method or a task reads it. True for a method
+            of your own (and a subclass with its own ``step``) unless it says otherwise.
     """
 
     name = "method"
@@ -47,6 +48,11 @@ class Method:
     closed_form_only = False
     config_sections: tuple[str, ...] = ()
     reads_feedforward = True
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "reads_feedforward" not in cls.__dict__ and ("step" in cls.__dict__ or "primary_velocity" in cls.__dict__):
+            cls.reads_feedforward = True      # a step (or GGPM's primary velocity) of its own may read it
 
     @classmethod
     def from_config(cls, config: "Config", robot: "Robot", tasks: "list[Task]") -> "Method":

@@ -118,7 +118,8 @@ class ClosedLoopInverseKinematics(GradientProjection):
         kp: ``K_P`` [1/s].
         max_tip_speed: Clip of the commanded linear velocity [m/s].
 
-    With ``gradient.kp`` equal to ``controller.gain`` and ``controller.path_speed: 0`` (no
+    With ``gradient.kp`` equal to the common rule's ``K`` (``controller.gain``, or 0.5/dt when
+    it is unset) and ``controller.path_speed: 0`` (no
     feed-forward), ``v`` is the common commanded velocity and CLIK steps exactly as GGPM:
     how the paper's reproduction compares the four methods on one step rule.
     """

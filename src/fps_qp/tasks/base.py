@@ -60,11 +60,16 @@ class Task:
         name: Short name (``primary``, ``obstacle``...), the key the FPS scheduler uses.
         weight: The scalar weight the FPS scheduler retunes; ``base_weight`` keeps the
             configured value.
+        reads_feedforward: Whether the task's terms read the target's feed-forward velocity
+            (``EndEffectorTask.feedforward``): the offline loop works it out for each
+            waypoint only when a task or the method reads it. True for a task of your own
+            (and a subclass that defines its own terms) unless it says otherwise.
     """
 
     name = "task"
     _add_terms = None        # a built-in task's kernel: (tick, H, c) -> None, adding in place
     _uses_kernel = False
+    reads_feedforward = True
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -72,6 +77,9 @@ class Task:
             cls._uses_kernel = True
         elif "compute_qp_objective" in cls.__dict__:
             cls._uses_kernel = False
+        if "reads_feedforward" not in cls.__dict__ and ("_add_terms" in cls.__dict__
+                                                        or "compute_qp_objective" in cls.__dict__):
+            cls.reads_feedforward = True      # terms of its own may read it
 
     def __init__(self, weight: float) -> None:
         self.base_weight = float(weight)

@@ -25,6 +25,7 @@ class DampingTask(Task):
     """
 
     name = "damping"
+    reads_feedforward = False
 
     def _add_terms(self, tick: Tick, H: np.ndarray, c: np.ndarray) -> None:
         damping_terms(self.weight, H)

@@ -54,6 +54,7 @@ class JointLimitTask(Task):
     """
 
     name = "joint_limit"
+    reads_feedforward = False
 
     def __init__(self, weight: float, lower: np.ndarray, upper: np.ndarray, margin: float) -> None:
         super().__init__(weight)

@@ -75,6 +75,7 @@ class ObstacleTask(Task):
     """
 
     name = "obstacle"
+    reads_feedforward = False
 
     def __init__(self, weight: float, influence: float) -> None:
         super().__init__(weight)

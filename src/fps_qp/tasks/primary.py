@@ -78,6 +78,7 @@ class EndEffectorTask(Task):
     """
 
     name = "primary"
+    reads_feedforward = False
 
     def __init__(self, weight: float, space: TaskSpace | None = None, axes: np.ndarray | None = None,
                  gain: float | None = None, max_tip_speed: float = 0.5, tolerance: float = 0.005) -> None:
@@ -91,9 +92,7 @@ class EndEffectorTask(Task):
         self.gain = None if gain is None else float(gain)
         self.max_tip_speed = float(max_tip_speed)
         self.target: np.ndarray | None = None
-        self._no_feedforward = np.zeros(dim)
-        self._no_feedforward.setflags(write=False)    # shared by every target without one
-        self.feedforward = self._no_feedforward
+        self.feedforward = np.zeros(dim)
         self._error_of: tuple[KinematicState, np.ndarray] | None = None
         self._jacobian_of: tuple[KinematicState, np.ndarray] | None = None
 
@@ -101,7 +100,7 @@ class EndEffectorTask(Task):
         """Track ``target`` (a row of the task's width: x, y[, z][, qx, qy, qz, qw]) with the
         optional feed-forward velocity [m/s] (CLIK's ``xdot_d``)."""
         self.target = np.asarray(target, dtype=float)
-        self.feedforward = self._no_feedforward if feedforward is None else np.asarray(feedforward, dtype=float)
+        self.feedforward = np.zeros(self.space.dim) if feedforward is None else np.asarray(feedforward, dtype=float)
         self._error_of = self._jacobian_of = None
 
     def error(self, state: KinematicState) -> np.ndarray:

@@ -31,6 +31,7 @@ class SelfCollisionTask(Task):
     """
 
     name = "self_collision"
+    reads_feedforward = False
 
     def __init__(self, model: "SelfCollisionModel", weight: float, influence: float) -> None:
         super().__init__(weight)
