@@ -62,7 +62,8 @@ def make_case(links: int, obstacles: int, method: str, solver: str, hard: bool, 
     doc = {
         "robot": {"planar_chain": {"links": links, "link_length": reach / links, "joint_limit_deg": 100.0}},
         "scene": {"goal": [0.002, 0.14], "obstacles": obs, "obstacle_influence": 0.02},
-        "controller": {"method": method, "solver": solver, "hard_joint_limits": hard},
+        # gain pinned: the committed tables' profile (the default before K = 0.5/dt)
+        "controller": {"method": method, "solver": solver, "hard_joint_limits": hard, "gain": 10.0},
     }
     config = config_from_dict(doc)
     # Configurations: a smooth random walk from a curled start (bent 60% of the limit range

@@ -164,7 +164,7 @@ class FastTick:
         q = np.array(q, dtype=float)
         joints = robot._pinocchio_pass(q)
         J, tip_in, rotation_in, _ = robot._views
-        jw, tip, rotation, points, tip_jac = arrays = robot._state_arrays()
+        arrays = robot._state_arrays()
         skew, offset, parallel = robot._kernel_axis
         scene = self.pairs.scene
         if scene.obstacles:
@@ -176,8 +176,7 @@ class FastTick:
         smallest, i, j = evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, *arrays,
                                            obstacles, radii, point, normal, clearance, starts, ends, check,
                                            SELF_CONTACT_DISTANCE)
-        state = KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac, jacobian_world=jw,
-                               support=robot._support, tip_rotation=rotation)
+        state = robot._kernel_state(q, arrays)
         pairs = pairs_of(obstacles.shape[0], point, normal, clearance)
         hit = ((int(i), int(j)) if i >= 0 else (-1, -1)) if check else None
         return state, pairs, (float(smallest) if clearance.size else None), hit

@@ -378,9 +378,14 @@ class Robot:
         q = np.array(q, dtype=float)
         joints = self._pinocchio_pass(q)
         J, tip_in, rotation_in, _ = self._views
-        jw, tip, rotation, points, tip_jac = arrays = self._state_arrays()
+        arrays = self._state_arrays()
         skew, offset, parallel = self._kernel_axis
         self._kinematics.state_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, *arrays)
+        return self._kernel_state(q, arrays)
+
+    def _kernel_state(self, q: np.ndarray, arrays: tuple[np.ndarray, ...]) -> KinematicState:
+        """The state at ``q`` of the state kernel's filled :meth:`_state_arrays`."""
+        jw, tip, rotation, points, tip_jac = arrays
         return KinematicState(q=q, joint_points=points, tip=tip, tip_jacobian=tip_jac,
                               jacobian_world=jw, support=self._support, tip_rotation=rotation)
 
