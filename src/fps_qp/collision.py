@@ -47,7 +47,7 @@ import pinocchio as pin
 from .errors import UrdfError
 from .example_robots import example_robot_data_dir
 from .geometry import ObstaclePairs
-from .robot import chain_lock
+from .chain import chain_lock
 from .scene import Obstacle
 from .shapes import coal_shape
 

@@ -60,7 +60,7 @@ class CarriedVolume:
         if collision == "capsules":
             return cls.last_capsule(robot)
         from fps_qp.collision import load_collision_model
-        from fps_qp.robot import chain_lock
+        from fps_qp.chain import chain_lock
 
         full = pin.buildModelFromUrdf(str(robot.urdf_path))
         lock, q_ref = chain_lock(full, robot.end_effector, robot.locked_q)

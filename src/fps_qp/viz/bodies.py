@@ -4,7 +4,7 @@
 
 * a URDF with ``<visual>`` meshes (the Panda, the UR5 of example-robot-data): every visual
   geometry on the chain, placed by Pinocchio's geometry model reduced to the robot's joints
-  (the same reduction as the robot's own: :func:`fps_qp.robot.chain_lock`);
+  (the same reduction as the robot's own: :func:`fps_qp.chain.chain_lock`);
 * otherwise (the generated planar chains): one capsule per link between consecutive joint
   origins, of the link's collision radius (``robot.link_radii``), or a thin one when the
   links are the paper's segments, and a pedestal from the robot's root to its first joint.
@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import Robot, chain_lock
+from ..chain import chain_lock
+from ..robot import Robot
 from ..task_space import quaternion_of
 
 __all__ = ["Body", "ArmBodies", "arm_bodies", "capsule_bodies", "mesh_bodies", "segment_pose",
