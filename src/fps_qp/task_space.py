@@ -213,7 +213,7 @@ class TaskSpace:
         """
         out = np.zeros(self.dim)
         if 0 < wp < len(path) - 1:
-            p = 2 if self.kind == "planar" else 3     # len(self.rows), without the property (once a waypoint)
+            p = len(self.rows)
             seg = path[wp, :p] - path[wp - 1, :p]
             length = math.sqrt(seg.dot(seg))      # np.linalg.norm's own sum, without its wrapper
             if length > 0:

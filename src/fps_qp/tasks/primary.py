@@ -15,8 +15,9 @@ __all__ = ["EndEffectorTask", "end_effector_task", "STEP_FRACTION"]
 
 #: The default step rule's ``K dt``: the fraction of the error one tick closes. A waypoint
 #: 2 mm on then takes one to two iterations (five times fewer than ``K = 10 1/s`` at
-#: ``dt = 0.01 s``, with the same clearance and limits); the full step (1.0) chatters against
-#: the neo dampers' rows and stalls where the half step reaches (issue 12's note).
+#: ``dt = 0.01 s``, WLN's and FPS's clearance and limits kept; GGPM passes closer:
+#: experiments/README.md); the full step (1.0) chatters against the neo dampers' rows and
+#: stalls where the half step reaches (issue 12's note).
 STEP_FRACTION = 0.5
 
 
