@@ -24,7 +24,6 @@ the error's direction of most negative curvature, for every method (:mod:`fps_qp
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
@@ -32,106 +31,20 @@ import numpy as np
 from .errors import NoSolutionFound
 from .fast_tick import FastTick
 from .faults import capsule_pairs, configuration_faults
-from .geometry import ObstaclePairs
+from .geometry import ObstaclePairs, pair_index
 from .limits.base import Limit, NonFiniteConstraints, active_constraints
 from .methods.base import Method
 from .robot import KinematicState, Robot
 from .scene import Scene
 from .singular import SingularEscape
+from .step import Evaluation, Step
 from .tasks.base import Task, Tick
 from .tasks.primary import EndEffectorTask, end_effector_task
 
 if TYPE_CHECKING:
     from .config import Config
 
-__all__ = ["Controller", "Evaluation", "Step"]
-
-
-@dataclass(slots=True, eq=False)   # not frozen: built every tick
-class Evaluation:
-    """Kinematics and link-obstacle pairs of one configuration (what a tick reads)."""
-
-    state: KinematicState
-    pairs: ObstaclePairs
-    _min_clearance: float | None = field(default=math.nan, init=False, repr=False)
-    #: The self-collision check's answer when the fast tick made it (faults.configuration_faults).
-    _self_hit: tuple[int, int] | None = field(default=None, init=False, repr=False)
-    #: Known to be a finite configuration (the controller checked it).
-    _finite_q: bool = field(default=False, init=False, repr=False)
-
-    @property
-    def min_clearance_m(self) -> float | None:
-        """Smallest link-obstacle clearance [m]; None without obstacles (worked out once)."""
-        value = self._min_clearance
-        if value is not None and value != value:    # NaN: not yet
-            # np.minimum.reduce: ndarray.min without its Python wrapper (the same value)
-            value = self._min_clearance = float(np.minimum.reduce(self.pairs.clearance)) if len(self.pairs) else None
-        return value
-
-
-class Step:
-    """The outcome of one :meth:`Controller.step`.
-
-    Attributes:
-        qdot: Joint velocity [rad/s] (zero on a reached or faulted tick).
-        q_next: ``q`` integrated over ``dt`` [rad]; ``q`` itself when nothing moved (the
-            target is within tolerance, or a fault came before integrating).
-        distance: The measure ``reached`` compares with the tolerance [m]: ``error_m``, or
-            for a pose the larger of it and the angle scaled by the tolerances' ratio.
-        min_clearance_m: Smallest link-obstacle clearance at ``q_next`` [m]; None without
-            obstacles.
-        reached: True on the tick the target is first within tolerance.
-        fault: None, or ``(reason_code, reason)`` as in ``result.json``.
-        moved: Whether ``q_next`` is a new configuration (a collision fault still moved).
-    """
-
-    __slots__ = ("qdot", "q_next", "distance", "min_clearance_m", "reached",
-                 "fault", "moved", "_next", "_active", "_error", "_pose")
-
-    def __init__(self, qdot: np.ndarray, q_next: np.ndarray, error: np.ndarray, distance: float,
-                 next_evaluation: Evaluation, reached: bool = False, fault: tuple[str, str] | None = None,
-                 moved: bool = False, active: Callable[[], tuple[str, ...]] | None = None,
-                 pose: bool = False) -> None:
-        self.qdot = qdot
-        self.q_next = q_next
-        self._error = error
-        self._pose = pose
-        self.distance = distance
-        self._next = next_evaluation
-        self.min_clearance_m = next_evaluation.min_clearance_m
-        self.reached = reached
-        self.fault = fault
-        self.moved = moved
-        self._active = active
-
-    @property
-    def error_m(self) -> float:
-        """Position error to the target at ``q`` [m]."""
-        position = self._error[:3] if self._pose else self._error
-        return math.sqrt(float(position.dot(position)))
-
-    @property
-    def orientation_error_rad(self) -> float | None:
-        """Rotation error at ``q`` for a pose task [rad], else None."""
-        return math.sqrt(float(self._error[3:].dot(self._error[3:]))) if self._pose else None
-
-    @property
-    def next_state(self) -> KinematicState:
-        """Kinematics at ``q_next`` (what the next tick reuses)."""
-        return self._next.state
-
-    @property
-    def active(self) -> tuple[str, ...]:
-        """The hard constraints active at the solution, e.g. ``"joint4 upper"``,
-        ``"joint4 velocity"``, ``"damper link6 obstacle2"`` (empty for the closed form);
-        worked out on first access."""
-        if callable(self._active):
-            self._active = self._active()
-        return self._active if self._active is not None else ()
-
-    def __repr__(self) -> str:
-        return (f"Step(error_m={self.error_m:.6g}, reached={self.reached}, fault={self.fault}, "
-                f"min_clearance_m={self.min_clearance_m})")
+__all__ = ["Controller", "Evaluation", "Step"]   # the last two from fps_qp.step
 
 
 class Controller:
@@ -271,31 +184,38 @@ class Controller:
             fault = ("non_finite", f"the measured configuration is not finite at iteration {self.ticks + 1}")
             return Step(np.zeros(self.robot.n), q.copy(), np.full(self.space.dim, np.nan), math.nan,
                         self.evaluate(self.q0), fault=fault, pose=self.space.kind == "pose")
-        error = self.target_task.error(here.state)
+        error = self._error_at(here)
         distance = self._distance_of(error)
         reached = self._arrived(distance)
         pose = self._pose
-        tick = Tick(here.state, here.pairs, float(dt))
+        dt = float(dt)
         if not self._reached:
             self.method.before_solve(self.ticks, self.targets_reached)   # a reached target costs FPS nothing
-        qdot, fault = self._solve(tick)
+        qdot, fault = self._solve(here, dt, error, fast)
         if fault is None:
             q_next = None
             if fast.advances:   # one kernel when nothing is special, else the general path decides
-                q_next = fast.advance(here.state.q, qdot, tick.dt, here.state.tip_jacobian, error,
-                                      distance > self.tolerance)
+                q_next = fast.advance(here.q, qdot, dt, here.tip_jacobian(), error, distance > self.tolerance)
             if q_next is None:
-                fault, qdot, q_next = self._advance(tick, qdot, error, distance)
+                fault, qdot, q_next = self._advance(here.tick(dt), qdot, error, distance)
         if fault is not None:
-            return Step(np.zeros(self.robot.n), here.state.q.copy(), error, distance, here, reached, fault, pose=pose)
+            return Step(np.zeros(self.robot.n), here.q.copy(), error, distance, here, reached, fault, pose=pose)
         self.ticks += 1
         there = self._evaluated(q_next, fast)
         there._finite_q = True
-        fault = configuration_faults(self.robot, there.state, there.pairs, self.self_collision,
-                                     there.min_clearance_m, there._self_hit)
+        fault = self._faults_at(there)
         if fault is not None:
             fault = (fault[0], f"{fault[1]} at iteration {self.ticks}")
-        return Step(qdot, q_next, error, distance, there, reached, fault, True, self._active_of(tick, qdot), pose)
+        return Step(qdot, q_next, error, distance, there, reached, fault, True, self._active_of(here, dt, qdot), pose)
+
+    def _faults_at(self, here: Evaluation) -> tuple[str, str] | None:
+        """:func:`~fps_qp.faults.configuration_faults` at ``here``, answered at once when the
+        fast tick found it clear (no obstacle reached, no links crossing)."""
+        hit, clearance = here._self_hit, here._min_clearance
+        if hit is not None and hit[0] < 0 and (clearance is None or clearance >= 0):
+            return None
+        return configuration_faults(self.robot, here.state, here.pairs, self.self_collision, here.min_clearance_m,
+                                    hit)
 
     def _advance(self, tick: Tick, qdot: np.ndarray, error: np.ndarray,
                  distance: float) -> tuple[tuple[str, str] | None, np.ndarray, np.ndarray | None]:
@@ -343,18 +263,20 @@ class Controller:
     def evaluate(self, q: np.ndarray) -> Evaluation:
         """Kinematics and pairs at ``q``, reused when ``q`` is the last evaluated one."""
         q = q if type(q) is np.ndarray and q.dtype == _FLOAT else np.asarray(q, dtype=float)
-        return self._evaluated(q, self._fast_tick())
+        return self._evaluated(q)
 
-    def _evaluated(self, q: np.ndarray, fast: FastTick) -> Evaluation:
+    def _evaluated(self, q: np.ndarray, fast: FastTick | None = None) -> Evaluation:
         """:meth:`evaluate` of a float array ``q``, through the fast tick's kernel when it applies."""
         key = q.tobytes()
         last = self._last
         # Compared by value (bit for bit), never by identity: a caller may refill its q buffer in place.
         if last is not None and key == last[0]:
             return last[1]
+        fast = fast or self._fast_tick()
         if fast.evaluates:
-            state, pairs, smallest, hit = fast.evaluate(q, self.self_collision)
-            evaluation = Evaluation(state, pairs)
+            q = q.copy()     # the evaluation's own: the caller may write to its array
+            buffer, obstacles, smallest, hit = fast.evaluate(q, self.self_collision)
+            evaluation = Evaluation(None, None, q, fast, buffer, obstacles)
             evaluation._min_clearance = smallest
             evaluation._self_hit = hit
         else:
@@ -384,7 +306,22 @@ class Controller:
 
     def distance(self, q: np.ndarray) -> float:
         """The distance from ``q`` to the target that ``reached`` compares with the tolerance [m]."""
-        return self._distance_of(self.target_task.error(self.evaluate(q).state))
+        return self._distance_of(self._error_at(self.evaluate(q)))
+
+    def _error_at(self, here: Evaluation) -> np.ndarray:
+        """The target task's error at ``here``, once per evaluation and target; from the fast
+        tick's buffer for the built-in task of a planar or position space."""
+        task = self.target_task
+        cached = here._error
+        if cached is not None and cached[0] is task.target:
+            return cached[1]
+        fast = here._fast
+        if here._state is None and fast.advances and fast.task is task and task.target is not None:
+            error = task.space.tip_error(fast.tip(here.buffer), task.target)
+        else:
+            error = task.error(here.state)
+        here._error = (task.target, error)
+        return error
 
     def _distance_of(self, error: np.ndarray) -> float:
         """``space.distance(error, tolerance)``, once per error array (the loop asks before
@@ -398,21 +335,27 @@ class Controller:
 
     def fault_at(self, q: np.ndarray) -> tuple[str, str] | None:
         """``(reason_code, reason)`` if the configuration collides, else None."""
-        here = self.evaluate(q)
-        return configuration_faults(self.robot, here.state, here.pairs, self.self_collision, here.min_clearance_m,
-                                    here._self_hit)
+        return self._faults_at(self.evaluate(q))
 
     def warm_up(self, q: np.ndarray, dt: float) -> None:
         """Compile or load every kernel a tick runs, without changing any state, so that a
         machine's first run does not time numba's compilation as IK work."""
         here = self.evaluate(q)
-        tick = Tick(here.state, here.pairs, float(dt))
+        tick = here.tick(float(dt))
         self.method.warm_up(tick, self.tasks, self.limits)
         self.singular.warm_up(self, tick)
         fast = self._fast_tick()
         if fast.advances:
-            error = self.target_task.error(here.state)
-            fast.advance(here.state.q, np.zeros(self.robot.n), tick.dt, here.state.tip_jacobian, error, True)
+            error = self._error_at(here)
+            fast.advance(here.q, np.zeros(self.robot.n), tick.dt, here.tip_jacobian(), error, True)
+            if here.buffer is not None:   # the fused solve from the buffer, its outcome dropped
+                kept = self.method.last_constraints
+                try:
+                    self.method.fused_step(self.robot.n, self.tasks, self.limits, here.q, error, here.buffer,
+                                           pair_index(self.robot.n, here._obstacles)[0], self.robot._support, tick.dt)
+                except (ArithmeticError, ValueError, NoSolutionFound):   # the first tick reports it
+                    pass
+                self.method.last_constraints = kept
         self.fault_at(q)
 
     # -- internals ---------------------------------------------------------------------
@@ -428,38 +371,47 @@ class Controller:
         else:
             self.target_task.set_target(goal)
 
-    def _solve(self, tick: Tick) -> tuple[np.ndarray, tuple[str, str] | None]:
-        """``(qdot, fault)``: numerical failures of the method become ``solver_failed``."""
+    def _solve(self, here: Evaluation, dt: float, error: np.ndarray,
+               fast: FastTick) -> tuple[np.ndarray, tuple[str, str] | None]:
+        """``(qdot, fault)`` at ``here`` over ``dt``: the method's fused step from the fast
+        tick's buffer when it has one, else its :meth:`~fps_qp.methods.base.Method.step`;
+        numerical failures of the method become ``solver_failed``."""
+        n = self.robot.n
         try:
-            qdot = self.method.step(tick, self.tasks, self.limits)
+            qdot = None
+            if here._state is None and fast.advances:   # the built-in task: ``error`` is its own
+                qdot = self.method.fused_step(n, self.tasks, self.limits, here.q, error, here.buffer,
+                                              pair_index(n, here._obstacles)[0], self.robot._support, dt)
+            if qdot is None:
+                qdot = self.method.step(here.tick(dt), self.tasks, self.limits)
             if type(qdot) is not np.ndarray or qdot.dtype != _FLOAT:
                 qdot = np.asarray(qdot, dtype=float)
         except NoSolutionFound as err:
             from .infeasibility import explain_infeasibility
 
             try:
-                why = explain_infeasibility(self.limits, tick)     # which hard constraints conflict
+                why = explain_infeasibility(self.limits, here.tick(dt))     # which hard constraints conflict
             except (ValueError, ArithmeticError, ImportError):     # an explanation never costs the fault
                 why = None
-            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}" + (f"; {why}" if why else ""))
+            return np.zeros(n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}" + (f"; {why}" if why else ""))
         except NonFiniteConstraints as err:     # a backend would drop a NaN row silently
-            return np.zeros(tick.n), ("non_finite", f"at iteration {self.ticks + 1}: {err}")
+            return np.zeros(n), ("non_finite", f"at iteration {self.ticks + 1}: {err}")
         except (np.linalg.LinAlgError, ArithmeticError) as err:
             err = NoSolutionFound(self.method.solver_name, f"{type(err).__name__}: {err}")
-            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
+            return np.zeros(n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
         if qdot.shape != self._q_shape:
             err = NoSolutionFound(self.method.solver_name,
-                                  f"the joint velocity has shape {qdot.shape}, expected ({tick.n},)")
-            return np.zeros(tick.n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
+                                  f"the joint velocity has shape {qdot.shape}, expected ({n},)")
+            return np.zeros(n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
         return qdot, None    # its finite check comes with the integration (_advance, or the fast tick)
 
-    def _active_of(self, tick: Tick, qdot: np.ndarray) -> Callable[[], tuple[str, ...]] | None:
+    def _active_of(self, here: Evaluation, dt: float, qdot: np.ndarray) -> Callable[[], tuple[str, ...]] | None:
         """The ``active`` names of this solve, worked out only if someone asks."""
         constraints = self.method.last_constraints
         if constraints is None or not self.limits:
             return None
         limits, qdot = list(self.limits), qdot.copy()
-        return lambda: active_constraints(limits, tick, constraints, qdot)
+        return lambda: active_constraints(limits, here.tick(dt), constraints, qdot)
 
 
 _FLOAT = np.dtype(float)

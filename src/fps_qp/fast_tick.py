@@ -1,4 +1,4 @@
-"""The controller's tick in two compiled calls around the solve, for the built-in pieces.
+"""The controller's tick in compiled calls around the solve, for the built-in pieces.
 
 A tick of :class:`~fps_qp.controller.Controller` runs, besides the method's solve, a dozen
 small steps in Python: the singular check (:mod:`fps_qp.singular`), the integration, three
@@ -10,6 +10,14 @@ controller's :class:`~fps_qp.singular.SingularEscape`) :class:`FastTick` runs th
 kernels, :func:`advance_kernel` and :func:`evaluation_kernel`, which call the very kernels
 the general path calls, in the same order: the results are the general path's bit for bit
 (``tests/core/test_fast_tick.py``).
+
+:func:`evaluation_kernel` writes the state and the pairs into one new buffer
+(:func:`evaluation_layout`). The controller builds the :class:`~fps_qp.robot.KinematicState`
+and :class:`~fps_qp.geometry.ObstaclePairs` objects from it (views, :meth:`FastTick.state_of`,
+:meth:`FastTick.pairs_of`) only when someone reads them: the task's error and the recorded
+tip come from the buffer's tip, and a method with a compiled step reads the buffer itself
+(:meth:`~fps_qp.methods.base.Method.fused_step`; WLN and FPS do, through
+:mod:`fps_qp.methods.fused`).
 
 Where a kernel cannot be sure of the general path's answer (a singular error, a value that
 is not finite, or one so large that numpy's sum of the vector might overflow) it says so,
@@ -23,9 +31,10 @@ import math
 
 import numpy as np
 
-from .compiled import COMPILED, jit
+from .compiled import COMPILED, interpreted, jit
 from .faults import CapsulePairs, checks_self_collision
-from .geometry import SELF_CONTACT_DISTANCE, ObstaclePairs, chain_collision_kernel, pair_arrays, pairs_kernel, pairs_of
+from .geometry import (SELF_CONTACT_DISTANCE, ObstaclePairs, chain_collision_kernel, pairs_kernel, pairs_of,
+                       scene_arrays)
 from .kinematics import integrated, state_kernel
 from .robot import KinematicState, Robot
 from .singular import SingularEscape, is_singular
@@ -82,18 +91,51 @@ def advance_kernel(q, qdot, dt, tip_jacobian, rows, axes, error, check_singular)
 
 
 @jit
-def evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, jw, tip, rotation, points, tip_jac,
-                      obstacles, link_radii, point, normal, clearance, starts, ends, check_self,
-                      contact):  # pragma: no cover - compiled
-    """The kinematic state, the link-obstacle pairs, their smallest clearance and the
-    self-collision check of one configuration: ``(smallest clearance, i, j)``.
+def evaluation_layout(n, pairs):  # pragma: no cover - compiled
+    """Where one configuration's buffer holds each part, for ``n`` joints and ``pairs``
+    link-obstacle pairs: the world Jacobian (6 n, Pinocchio's (6, n) column-major order) from
+    0, then the tip (3), its rotation (9), the joint points (3 (n+1)), the tip Jacobian (3 n),
+    the pairs' closest points and normals (3 pairs each) and clearances (pairs); the last
+    value is the buffer's size."""
+    tip = 6 * n
+    rotation = tip + 3
+    points = rotation + 9
+    tip_jac = points + 3 * (n + 1)
+    point = tip_jac + 3 * n
+    normal = point + 3 * pairs
+    clearance = normal + 3 * pairs
+    return tip, rotation, points, tip_jac, point, normal, clearance, clearance + pairs
 
-    :func:`~fps_qp.kinematics.state_kernel` (its arguments up to ``tip_jac``), then
+
+@jit
+def evaluation_views(buffer, n, pairs):  # pragma: no cover - compiled
+    """``(jw, tip, rotation, points, tip_jac, point, normal, clearance)``: the parts of a
+    buffer laid out by :func:`evaluation_layout`, as views of the shapes
+    :class:`~fps_qp.robot.KinematicState` and :class:`~fps_qp.geometry.ObstaclePairs` hold
+    (``jw`` column-major, as ``np.array(data.J)`` gives it)."""
+    tip, rotation, points, tip_jac, point, normal, clearance, end = evaluation_layout(n, pairs)
+    return (buffer[:tip].reshape((n, 6)).T, buffer[tip:rotation], buffer[rotation:points].reshape((3, 3)),
+            buffer[points:tip_jac].reshape((n + 1, 3)), buffer[tip_jac:point].reshape((3, n)),
+            buffer[point:normal].reshape((pairs, 3)), buffer[normal:clearance].reshape((pairs, 3)),
+            buffer[clearance:end])
+
+
+@jit
+def evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, obstacles, link_radii, starts, ends,
+                      check_self, contact, buffer):  # pragma: no cover - compiled
+    """The kinematic state, the link-obstacle pairs, their smallest clearance and the
+    self-collision check of one configuration, into ``buffer`` (:func:`evaluation_layout`):
+    ``(smallest clearance, i, j)``.
+
+    :func:`~fps_qp.kinematics.state_kernel` (its arguments up to ``parallel``), then
     :func:`~fps_qp.geometry.pairs_kernel` on its points when there are obstacles, the
     smallest clearance as ``numpy.minimum.reduce`` gives it (NaN if one is; ``inf`` without
     pairs), and when ``check_self`` :func:`~fps_qp.geometry.chain_collision_kernel`'s pair
     of solid links, ``(-1, -1)`` for none (and when not checked).
     """
+    n = J.shape[1]
+    jw, tip, rotation, points, tip_jac, point, normal, clearance = evaluation_views(
+        buffer, n, n * obstacles.shape[0])
     state_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, jw, tip, rotation, points, tip_jac)
     smallest = math.inf
     if clearance.size:
@@ -113,7 +155,7 @@ def evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, jw
 
 
 class FastTick:
-    """The two kernels for one controller's robot, pairs, task and escape (see the module).
+    """The kernels for one controller's robot, pairs, task and escape (see the module).
 
     :attr:`evaluates` and :attr:`advances` say which of the two applies (neither when a piece
     is not the built-in one, or nothing is compiled); :meth:`fits` says whether the
@@ -121,7 +163,7 @@ class FastTick:
     """
 
     __slots__ = ("robot", "pairs", "task", "space", "singular", "evaluates", "advances", "_robot_methods",
-                 "_rows", "_check_self", "_no_pairs")
+                 "_rows", "_check_self", "_scene")
 
     def __init__(self, robot: Robot, pairs, task, singular) -> None:
         self.robot, self.pairs, self.task, self.singular = robot, pairs, task, singular
@@ -135,8 +177,7 @@ class FastTick:
                          and type(singular) is SingularEscape)
         self._rows = len(self.space.rows)
         self._check_self = checks_self_collision(robot)
-        if self.evaluates:   # the kernel's arrays for a scene without obstacles: never written
-            self._no_pairs = pair_arrays(_NO_SCENE, robot.n, pairs.radii)
+        self._scene: tuple = (None,)   # (obstacles, radii, their arrays, buffer size) of the last evaluation
 
     def fits(self, controller) -> bool:
         """Whether the controller still holds the pieces this was built for."""
@@ -154,40 +195,76 @@ class FastTick:
         done, q_next = advance_kernel(q, qdot, dt, tip_jacobian, self._rows, axes, error, check_singular)
         return q_next if done else None
 
-    def evaluate(self, q, check_self: bool) -> tuple[KinematicState, ObstaclePairs, float | None,
-                                                     tuple[int, int] | None]:
-        """``(state, pairs, smallest clearance or None without pairs, self-collision hit)`` at
-        ``q``: :meth:`Robot.state` and the capsule pairs, bit for bit. The hit is
+    def evaluate(self, q: np.ndarray, check_self: bool) -> tuple[np.ndarray, int, float | None,
+                                                                 tuple[int, int] | None]:
+        """``(buffer, obstacles, smallest clearance or None without pairs, self-collision hit)``
+        at ``q`` (a float array no-one writes to): :meth:`Robot.state` and the capsule pairs,
+        bit for bit, in one new buffer (:func:`evaluation_layout`; :meth:`state_of` and
+        :meth:`pairs_of` read it). The hit is
         :func:`~fps_qp.geometry.first_chain_self_collision`'s on the solid links, ``(-1, -1)``
         for none, or None when not checked (``check_self`` False, or a chain too short)."""
         robot = self.robot
-        q = np.array(q, dtype=float)
         joints = robot._pinocchio_pass(q)
         J, tip_in, rotation_in, _ = robot._views
-        arrays = robot._state_arrays()
         skew, offset, parallel = robot._kernel_axis
-        scene = self.pairs.scene
-        if scene.obstacles:
-            obstacles, radii, point, normal, clearance = pair_arrays(scene, robot.n, self.pairs.radii)
-        else:
-            obstacles, radii, point, normal, clearance = self._no_pairs
+        obstacles, radii, size = self._scene_arrays()
+        buffer = np.empty(size)
         check = check_self and self._check_self
         starts, ends = robot.solid_link_ends
-        smallest, i, j = evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, *arrays,
-                                           obstacles, radii, point, normal, clearance, starts, ends, check,
-                                           SELF_CONTACT_DISTANCE)
-        state = robot._kernel_state(q, arrays)
-        pairs = pairs_of(obstacles.shape[0], point, normal, clearance)
+        smallest, i, j = evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, obstacles, radii,
+                                           starts, ends, check, SELF_CONTACT_DISTANCE, buffer)
         hit = ((int(i), int(j)) if i >= 0 else (-1, -1)) if check else None
-        return state, pairs, (float(smallest) if clearance.size else None), hit
+        k = obstacles.shape[0]
+        return buffer, k, (float(smallest) if k else None), hit
+
+    def _scene_arrays(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """:func:`~fps_qp.geometry.scene_arrays` of the scene's present obstacles and the link
+        radii, and the size of an evaluation's buffer; worked out again only when either is
+        replaced."""
+        scene, radii = self.pairs.scene.obstacles, self.pairs.radii
+        cached = self._scene
+        if cached[0] is not scene or cached[1] is not radii:
+            n = self.robot.n
+            obstacles, link_radii = scene_arrays(self.pairs.scene, n, radii)
+            cached = self._scene = (scene, radii, obstacles, link_radii, int(_layout(n, n * obstacles.shape[0])[-1]))
+        return cached[2], cached[3], cached[4]
+
+    def state_of(self, q: np.ndarray, buffer: np.ndarray, obstacles: int) -> KinematicState:
+        """The :class:`KinematicState` of :meth:`evaluate`'s buffer at ``q`` (views of it)."""
+        n = self.robot.n
+        return self.robot._kernel_state(q, _views(buffer, n, n * obstacles)[:5])
+
+    def pairs_of(self, buffer: np.ndarray, obstacles: int) -> ObstaclePairs:
+        """The :class:`ObstaclePairs` of :meth:`evaluate`'s buffer (views of it)."""
+        n = self.robot.n
+        point, normal, clearance = _views(buffer, n, n * obstacles)[5:]
+        return pairs_of(obstacles, point, normal, clearance)
+
+    def tip(self, buffer: np.ndarray) -> np.ndarray:
+        """The tip position [m] in :meth:`evaluate`'s buffer (a view)."""
+        at = 6 * self.robot.n
+        return buffer[at:at + 3]
+
+    def tip_jacobian(self, buffer: np.ndarray) -> np.ndarray:
+        """The tip Jacobian, shape (3, n), in :meth:`evaluate`'s buffer (a view)."""
+        n = self.robot.n
+        at = _layout(n, 0)[3]
+        return buffer[at:at + 3 * n].reshape(3, n)
+
+
+_layout = interpreted(evaluation_layout)   # the same functions, for the Python side without a call into numba
+_views = interpreted(evaluation_views)
 
 
 def _robot_methods(robot: Robot) -> tuple:
     """The robot's methods the fast tick stands in for, and whether the instance overrides
     one of them (a test may swap one on the class, a user on the instance)."""
     cls = type(robot)
-    own = getattr(robot, "__dict__", {})
-    return cls.state, cls._pinocchio_pass, cls.integrate, any(name in own for name in _STOOD_IN)
+    own = getattr(robot, "__dict__", _NOTHING)
+    return cls.state, cls._pinocchio_pass, cls.integrate, not own.keys().isdisjoint(_STOOD_IN)
+
+
+_NOTHING: dict = {}
 
 
 #: The names of those methods.
@@ -196,12 +273,3 @@ _STOOD_IN = ("state", "_pinocchio_pass", "integrate")
 
 #: Robot's own methods, as this module was imported (a test may swap them on the class).
 _BUILT_IN = (Robot.state, Robot._pinocchio_pass, Robot.integrate)
-
-
-class _NoScene:
-    """A scene without obstacles (what :class:`CapsulePairs` reads of an empty one)."""
-
-    obstacles = ()
-
-
-_NO_SCENE = _NoScene()

@@ -27,8 +27,8 @@ if TYPE_CHECKING:
     from .scene import Scene
 
 __all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "chain_collision_kernel", "first_chain_self_collision",
-           "first_self_collision", "link_obstacle_pairs", "pair_arrays", "pairs_kernel", "pairs_of", "rows_kernel",
-           "self_collision_pairs"]
+           "first_self_collision", "link_obstacle_pairs", "pair_arrays", "pair_index", "pairs_kernel", "pairs_of", "rows_kernel",
+           "scene_arrays", "self_collision_pairs"]
 
 #: Segments closer than this [m] count as touching (what :func:`first_self_collision` reports).
 SELF_CONTACT_DISTANCE = 1e-9
@@ -279,16 +279,22 @@ def link_obstacle_pairs(state: KinematicState, scene: Scene,
 def pair_arrays(scene: Scene, n: int, link_radii: np.ndarray | None) -> tuple[np.ndarray, ...]:
     """What :func:`pairs_kernel` reads and writes for ``n`` links among the scene's obstacles:
     ``(obstacles, radii, point, normal, clearance)``, the last three new (empty for no obstacle)."""
-    obstacles = _scene_array(scene)
+    obstacles, radii = scene_arrays(scene, n, link_radii)
     pairs = n * obstacles.shape[0]
-    return (obstacles, _link_radii(link_radii, n), np.empty((pairs, 3)), np.empty((pairs, 3)), np.empty(pairs))
+    return (obstacles, radii, np.empty((pairs, 3)), np.empty((pairs, 3)), np.empty(pairs))
+
+
+def scene_arrays(scene: Scene, n: int, link_radii: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`pairs_kernel` reads for ``n`` links among the scene's obstacles:
+    ``(obstacles, radii)``, both read-only and cached."""
+    return _scene_array(scene), _link_radii(link_radii, n)
 
 
 def pairs_of(k: int, point: np.ndarray, normal: np.ndarray, clearance: np.ndarray) -> ObstaclePairs:
     """The :class:`ObstaclePairs` of :func:`pairs_kernel`'s output among ``k`` obstacles."""
     if not k:
         return ObstaclePairs.empty()
-    link, obstacle = _pair_index(clearance.size // k, k)
+    link, obstacle = pair_index(clearance.size // k, k)
     return ObstaclePairs(link, obstacle, point, normal, clearance)
 
 
@@ -332,7 +338,7 @@ def _link_radii(link_radii: np.ndarray | None, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(link_radii, dtype=float), (n,)))
 
 
-def _pair_index(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+def pair_index(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Link and obstacle index of each pair, link-major (read-only, cached)."""
     key = (n, k)
     cached = _PAIR_CACHE.get(key)

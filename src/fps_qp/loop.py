@@ -71,13 +71,13 @@ class _Record:
         here = controller.evaluate(q0)
         self.space = controller.space
         self.qs = [here.state.q]
-        self.tips = [self.space.measure(here.state)]
+        self.tips = [here.measure(self.space)]
         self.wps = [0]
         self.min_clear = here.min_clearance_m
 
     def add(self, step, wp: int) -> None:
         self.qs.append(step.q_next)   # a new array every iteration, never written to
-        self.tips.append(self.space.measure(step.next_state))
+        self.tips.append(step.next_measure(self.space))
         self.wps.append(wp)
         if step.min_clearance_m is not None:
             self.min_clear = min(self.min_clear, step.min_clearance_m)

@@ -124,11 +124,13 @@ class TaskSpace:
 
     def measure(self, state: KinematicState) -> np.ndarray:
         """What is stored per iteration: the tip position (and orientation), a new array."""
-        if self.kind == "planar":
-            return state.tip[:2].copy()
-        if self.kind == "position":
-            return state.tip.copy()
+        if self.kind != "pose":
+            return self.measure_tip(state.tip)
         return np.concatenate([state.tip, quaternion_of(state.tip_rotation)])
+
+    def measure_tip(self, tip: np.ndarray) -> np.ndarray:
+        """:meth:`measure` of a planar or position task from the tip position [m] alone."""
+        return tip[:2].copy() if self.kind == "planar" else tip.copy()
 
     def jacobian(self, state: KinematicState, error: np.ndarray | None = None) -> np.ndarray:
         """The task Jacobian ``-de/dq`` at ``error`` (the output of :meth:`error`), shape (dim, n).
@@ -170,14 +172,16 @@ class TaskSpace:
 
     def error(self, state: KinematicState, target: np.ndarray) -> np.ndarray:
         """``x_d - x`` in the task rows; for a pose, ``(p_d - p, log3(R_d R^T))``."""
-        if self.kind == "planar":
-            return target - state.tip[:2]
-        if self.kind == "position":
-            return target - state.tip
+        if self.kind != "pose":
+            return self.tip_error(state.tip, target)
         import pinocchio as pin
 
         rotation = rotation_of(target[3:]) @ state.tip_rotation.T
         return np.concatenate([target[:3] - state.tip, pin.log3(rotation)])
+
+    def tip_error(self, tip: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """:meth:`error` of a planar or position task from the tip position [m] alone."""
+        return target - tip[:2] if self.kind == "planar" else target - tip
 
     def distance(self, error: np.ndarray, tolerance: float) -> float:
         """The measure a waypoint is reached by (at most ``tolerance``) [m].

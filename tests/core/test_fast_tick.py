@@ -24,7 +24,7 @@ import fps_qp
 from fps_qp import fast_tick
 from fps_qp.compiled import COMPILED, interpreted
 from fps_qp.faults import CapsulePairs, capsule_pairs
-from fps_qp.geometry import first_chain_self_collision, link_obstacle_pairs
+from fps_qp.geometry import first_chain_self_collision, link_obstacle_pairs, scene_arrays
 from fps_qp.robot import Robot
 from fps_qp.scene import Obstacle, Scene
 from fps_qp.singular import SINGULAR_COSINE, SingularEscape, singular_cosine
@@ -168,8 +168,11 @@ def _same_evaluation(robot: Robot, scene: Scene, q: np.ndarray, check_self: bool
     pairs_of = capsule_pairs(robot, scene)
     fast = fast_tick.FastTick(robot, pairs_of, EndEffectorTask(1.0), SingularEscape())
     assert fast.evaluates
-    state, pairs, smallest, hit = fast.evaluate(q, check_self)
+    buffer, obstacles, smallest, hit = fast.evaluate(np.array(q, dtype=float), check_self)
+    state, pairs = fast.state_of(np.array(q, dtype=float), buffer, obstacles), fast.pairs_of(buffer, obstacles)
     expected_state = robot.state(q)
+    assert bits(fast.tip(buffer)) == bits(expected_state.tip)
+    assert bits(fast.tip_jacobian(buffer)) == bits(expected_state.tip_jacobian)
     for field in ("q", "joint_points", "tip", "tip_jacobian", "jacobian_world", "tip_rotation"):
         assert bits(getattr(state, field)) == bits(getattr(expected_state, field)), field
         assert getattr(state, field).flags.c_contiguous == getattr(expected_state, field).flags.c_contiguous
@@ -233,16 +236,15 @@ def test_the_evaluation_kernel_finds_the_chains_self_collisions(name: str) -> No
     starts, ends = robot.solid_link_ends
     J, tip_in, rotation_in, _ = robot._views
     skew, offset, parallel = robot._kernel_axis
-    obstacles, radii, point, normal, clearance = fast_tick.pair_arrays(Scene(goal=np.zeros(3)), robot.n, None)
+    obstacles, radii = scene_arrays(Scene(goal=np.zeros(3)), robot.n, None)
     hits = 0
     for _ in range(200):
         q = _configuration(rng, robot)
         joints = robot._pinocchio_pass(q)
-        arrays = robot._state_arrays()
+        buffer = np.empty(fast_tick._layout(robot.n, 0)[-1])
         for contact in (0.01, 0.05, 0.12):
             smallest, i, j = fast_tick.evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel,
-                                                         *arrays, obstacles, radii, point, normal, clearance,
-                                                         starts, ends, True, contact)
+                                                         obstacles, radii, starts, ends, True, contact, buffer)
             expected = first_chain_self_collision(robot.state(q).joint_points, starts, ends, contact)
             assert (i, j) == (expected if expected is not None else (-1, -1))
             assert smallest == math.inf
@@ -476,3 +478,51 @@ def test_a_robot_method_set_on_the_instance_is_called() -> None:
     controller.step(step.q_next, 0.01)
     assert calls == ["integrate", "state"]
     assert not controller._fast.evaluates and not controller._fast.advances
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["case_study_2", "panda_spheres"])
+def test_a_tick_of_the_built_in_pieces_builds_no_state_or_pairs(name: str, monkeypatch) -> None:
+    """The kinematics and pairs stay in the fast tick's buffer: a whole run builds the state
+    and pairs objects only at its start (the warm-up's tick) and where the general path takes
+    a tick; a reader of ``next_state`` still gets the general path's values."""
+    built = {"state": 0, "pairs": 0}
+    state_of, pairs_of = fast_tick.FastTick.state_of, fast_tick.FastTick.pairs_of
+    monkeypatch.setattr(fast_tick.FastTick, "state_of",
+                        lambda self, *a: built.__setitem__("state", built["state"] + 1) or state_of(self, *a))
+    monkeypatch.setattr(fast_tick.FastTick, "pairs_of",
+                        lambda self, *a: built.__setitem__("pairs", built["pairs"] + 1) or pairs_of(self, *a))
+    config = fps_qp.load_config(EXPERIMENTS / f"{name}.yaml")
+    controller = fps_qp.Controller.from_config(config)
+    result = fps_qp.run(config, controller=controller)
+    assert result.status == "reached" and result.iterations > 100
+    assert built["state"] <= 3 + controller.singular.escapes and built["pairs"] <= 3, (built, result.iterations)
+    step = controller.step(result.trajectory_q[-2], config.controller.dt)
+    expected = controller.robot.state(step.q_next)
+    assert bits(step.next_state.tip_jacobian) == bits(expected.tip_jacobian)
+    assert bits(step.next_state.joint_points) == bits(expected.joint_points)
+    assert step.min_clearance_m == float(capsule_pairs(controller.robot, controller.scene)(expected).clearance.min())
+
+
+@needs_numba
+def test_a_method_step_of_ones_own_is_called() -> None:
+    """The fused step from the buffer stands aside for a ``step`` set on the method itself
+    or defined by a subclass (as it does for one swapped on the class,
+    tests/core/test_controller.py): that step is what the tick runs."""
+    class Mine(WeightedLeastNorm):
+        def step(self, tick, tasks, limits):
+            calls.append("subclass")
+            return super().step(tick, tasks, limits)
+
+    config = fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml")
+    calls = []
+    controller = fps_qp.Controller.from_config(config)
+    real = controller.method.step
+    controller.method.step = lambda tick, tasks, limits: calls.append("instance") or real(tick, tasks, limits)
+    q = controller.q0
+    for _ in range(3):
+        q = controller.step(q, 0.01).q_next
+    controller.method = Mine(controller.method.profile)
+    for _ in range(2):
+        q = controller.step(q, 0.01).q_next
+    assert calls == ["instance"] * 3 + ["subclass"] * 2

@@ -186,28 +186,48 @@ RUNS = {
 
 
 def twin(controller: fps_qp.Controller) -> dict:
-    """Check every step the controller's method takes against the general path."""
-    method, step = controller.method, controller.method.step
-    seen = {"ticks": 0, "fused": 0, "rows": 0, "active": 0, "zeros": 0, "folded": 0, "raised": 0}
+    """Check every step the controller's method takes against the general path: its
+    ``step`` on a tick, and its ``fused_step`` on the fast tick's buffer (on the state and
+    pairs built from that buffer)."""
+    method, step, fused_step = controller.method, controller.method.step, controller.method.fused_step
+    seen = {"ticks": 0, "fused": 0, "rows": 0, "active": 0, "zeros": 0, "folded": 0, "raised": 0, "buffer": 0}
 
-    def checked(tick, tasks, limits):
-        exercised, got = assert_same_step(_Forward(step), tick, tasks, limits, method.profile is None)
+    def checked(tick, tasks, limits, forward=None):
+        exercised, got = assert_same_step(forward or _Forward(step), tick, tasks, limits, method.profile is None)
         for key, value in exercised.items():
             seen[key] += value
         seen["ticks"] += 1
         seen["fused"] += fused_is_used(method)
-        return step(tick, tasks, limits) if got[0] == "raised" else got[1]   # raises again
+        return (forward or _Forward(step)).step(tick, tasks, limits) if got[0] == "raised" else got[1]   # raises again
+
+    def checked_buffer(n, tasks, limits, q, error, buffer, link, support, dt):
+        here = controller.evaluate(q)
+        assert here.buffer is buffer
+        fast = here._fast   # the state and pairs of the buffer, without touching the evaluation
+        tick = Tick(fast.state_of(q, buffer, here._obstacles), fast.pairs_of(buffer, here._obstacles), dt)
+        assert bits(error) == bits(controller.target_task.space.error(tick.state, controller.target_task.target))
+        seen["buffer"] += 1
+        return checked(tick, tasks, limits, _Forward(lambda tick, tasks, limits: own_fused_step(
+            n, tasks, limits, q, error, buffer, link, support, dt), method))
+
+    def own_fused_step(*args):
+        del method.step     # the checked step set on the instance would make fused_step stand aside
+        try:
+            return fused_step(*args)
+        finally:
+            method.step = checked
 
     method.step = checked
+    method.fused_step = checked_buffer
     return seen
 
 
 class _Forward:
     """The method's own step, seen as a method (its last_constraints read from the method)."""
 
-    def __init__(self, step) -> None:
+    def __init__(self, step, method=None) -> None:
         self._step = step
-        self._method = step.__self__
+        self._method = method or step.__self__
 
     def step(self, tick, tasks, limits):
         return self._step(tick, tasks, limits)
@@ -226,6 +246,7 @@ def test_every_tick_of_a_run_is_the_general_paths(name: str) -> None:
     result = fps_qp.run(config, controller=controller)
     assert result.iterations > 100 and seen["ticks"] >= result.iterations
     assert seen["fused"] == seen["ticks"], seen              # the fused path ran on every tick
+    assert seen["buffer"] >= result.iterations - 10, seen   # from the fast tick's buffer (not after an escape)
     assert seen["raised"] == 0
     assert all(seen[key] >= count for key, count in least.items()), (least, seen)
     if config.controller.method == "fps":

@@ -24,6 +24,7 @@ import operator
 import numpy as np
 
 from ..compiled import COMPILED, interpreted, jit
+from ..fast_tick import evaluation_views
 from ..geometry import rows_kernel
 from ..limits.base import Bounds, QpConstraints, fold_box
 from ..limits.dampers import ObstacleDamper, damper_bounds
@@ -195,6 +196,25 @@ def fused_closed_form_kernel(kinds, weights, fparams, axes, arrays, tip_jac, jw,
     return closed_form_kernel(H, c, x, work, ints, uplo, potrf, gesv)
 
 
+@jit
+def fused_qp_buffer_kernel(kinds, weights, fparams, form, axes, limit_kinds, arrays, support, q, error, link,
+                           evaluation, dt, out, x, sense, blocks, settings, quadprog):  # pragma: no cover - compiled
+    """:func:`fused_qp_kernel` on the state and pairs of a fast tick's ``evaluation`` buffer
+    (:func:`~fps_qp.fast_tick.evaluation_views`)."""
+    jw, _, _, _, tip_jac, point, normal, clearance = evaluation_views(evaluation, q.size, link.size)
+    return fused_qp_kernel(kinds, weights, fparams, form, axes, limit_kinds, arrays, tip_jac, jw, support, q, error,
+                           point, normal, link, clearance, dt, out, x, sense, blocks, settings, quadprog)
+
+
+@jit
+def fused_closed_form_buffer_kernel(kinds, weights, fparams, axes, arrays, support, q, error, link, evaluation, H, c,
+                                    x, work, ints, uplo, potrf, gesv):  # pragma: no cover - compiled
+    """:func:`fused_closed_form_kernel` on the state and pairs of a fast tick's ``evaluation`` buffer."""
+    jw, _, _, _, tip_jac, point, normal, clearance = evaluation_views(evaluation, q.size, link.size)
+    return fused_closed_form_kernel(kinds, weights, fparams, axes, arrays, tip_jac, jw, support, q, error, point,
+                                    normal, link, clearance, H, c, x, work, ints, uplo, potrf, gesv)
+
+
 def _plain_vector(array, n: int) -> bool:
     """A C-ordered float64 array of shape (n,): what the kernel indexes without checks."""
     return type(array) is np.ndarray and array.shape == (n,) and array.dtype == np.float64 and \
@@ -267,6 +287,7 @@ class FusedQp:
         self.arrays = tuple(unused if a is None else a for a in self._sources)
         self.weights = np.empty(len(tasks))
         self.fparams = np.zeros(_F_SIZE)
+        self._sizes: dict[int, tuple[int, int]] = {}   # out's size and the rows per pair count
 
     @classmethod
     def of(cls, tasks, limits, direct, n: int, closed_form: bool = False) -> "FusedQp | None":
@@ -306,40 +327,82 @@ class FusedQp:
                 and primary.axes is self._axes and primary.space is self._space
                 and all(map(operator.is_, self._array_sources(), self._sources)))
 
-    def solve(self, tick) -> tuple[np.ndarray, int, FusedConstraints | None]:
-        """``(qdot, exit flag, constraints)`` of this tick (the flag is DAQP's, or
-        :data:`NON_FINITE`)."""
-        state, pairs, n = tick.state, tick.pairs, self.n
+    def _refresh(self, dt: float) -> int:
+        """Read the tasks' weights and the scalar settings for a tick of ``dt`` [s]; the
+        damper's form (1 for neo)."""
         weights, f = self.weights, self.fparams
         for k, task in enumerate(self.tasks):
             weights[k] = task.weight
         primary = self._primary
-        f[0], f[1] = primary.gain_at(tick.dt), primary.max_tip_speed
+        f[0], f[1] = primary.gain_at(dt), primary.max_tip_speed
         if self._obstacle is not None:
             f[2] = self._obstacle.influence
         if self._joint_limit is not None:
             f[3] = self._joint_limit.margin
-        damper, form = self._damper, 0
-        if damper is not None:
-            f[4], f[5], f[6], f[7], f[8] = damper.gain, damper.safety_distance, damper.influence, damper.dt_ref, damper.speed
-            form = 1 if damper.form == "neo" else 0
+        damper = self._damper
+        if damper is None:
+            return 0
+        f[4], f[5], f[6], f[7], f[8] = damper.gain, damper.safety_distance, damper.influence, damper.dt_ref, damper.speed
+        return 1 if damper.form == "neo" else 0
+
+    def _qp_buffers(self, pairs: int) -> tuple:
+        """``(out, x, sense)`` of a DAQP solve with ``pairs`` link-obstacle pairs (new arrays:
+        the constraints of a solve are read from ``out`` later, when someone asks)."""
+        sizes = self._sizes.get(pairs)
+        if sizes is None:
+            n, L = self.n, self.limit_kinds.size
+            sizes = self._sizes[pairs] = (int(_offsets(n, L, pairs)[-1]), (n if L else 0) + pairs)
+        return np.empty(sizes[0]), np.empty(self.n), self._direct.sense(sizes[1])
+
+    def solve(self, tick) -> tuple[np.ndarray, int, FusedConstraints | None]:
+        """``(qdot, exit flag, constraints)`` of this tick (the flag is DAQP's, or
+        :data:`NON_FINITE`)."""
+        state, pairs = tick.state, tick.pairs
+        form = self._refresh(tick.dt)
+        primary = self._primary
         link = pairs.link if pairs.link.dtype == np.int64 else pairs.link.astype(np.int64)
         if self._direct is None:
             return self._solve_closed_form(state, pairs, link)
         p = len(pairs)
-        L = self.limit_kinds.size
-        m = (n if L else 0) + p
-        out = np.empty(_offsets(n, L, p)[-1])
-        x = np.empty(n)
+        out, x, sense = self._qp_buffers(p)
         direct = self._direct
-        sense = direct.sense(m)
-        flag, rows = fused_qp_kernel(self.kinds, weights, f, form, primary.axes, self.limit_kinds, self.arrays,
-                                     state.tip_jacobian, state.jacobian_world, state.support, state.q,
+        flag, rows = fused_qp_kernel(self.kinds, self.weights, self.fparams, form, primary.axes, self.limit_kinds,
+                                     self.arrays, state.tip_jacobian, state.jacobian_world, state.support, state.q,
                                      primary.error(state), pairs.point, pairs.normal, link, pairs.clearance,
                                      float(tick.dt), out, x, sense, direct.blocks, direct.settings_address,
                                      direct.address)
-        constraints = FusedConstraints(out, n, self.limit_kinds, p, rows, self._damper_index) if L else None
-        return x, int(flag), constraints
+        return x, int(flag), self._constraints_of(out, p, rows)
+
+    def solve_buffer(self, q: np.ndarray, error: np.ndarray, evaluation: np.ndarray, link: np.ndarray,
+                     support: np.ndarray, dt: float) -> tuple[np.ndarray, int, FusedConstraints | None]:
+        """:meth:`solve` of the state and pairs in a fast tick's ``evaluation`` buffer
+        (:func:`~fps_qp.fast_tick.evaluation_views`; ``link``: each pair's link, int64;
+        ``support``: the robot's), with the task's ``error`` there: the same kernels, no
+        state or pairs objects."""
+        form = self._refresh(dt)
+        primary = self._primary
+        if self._direct is None:
+            n = self.n
+            H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
+            potrf, gesv, uplo = self._lapack
+            status = fused_closed_form_buffer_kernel(self.kinds, self.weights, self.fparams, primary.axes, self.arrays,
+                                                     support, q, error, link, evaluation, H, c, x,
+                                                     np.empty(2 * n * n), np.zeros(n + 5, dtype=np.int32), uplo,
+                                                     potrf, gesv)
+            if status:
+                raise_for(int(status))
+            return x, 1, None
+        p = link.size
+        out, x, sense = self._qp_buffers(p)
+        direct = self._direct
+        flag, rows = fused_qp_buffer_kernel(self.kinds, self.weights, self.fparams, form, primary.axes,
+                                            self.limit_kinds, self.arrays, support, q, error, link, evaluation,
+                                            dt, out, x, sense, direct.blocks, direct.settings_address, direct.address)
+        return x, int(flag), self._constraints_of(out, p, rows)
+
+    def _constraints_of(self, out: np.ndarray, pairs: int, rows: int) -> FusedConstraints | None:
+        return FusedConstraints(out, self.n, self.limit_kinds, pairs, rows, self._damper_index) \
+            if self.limit_kinds.size else None
 
     def _solve_closed_form(self, state, pairs, link) -> tuple[np.ndarray, int, None]:
         """:meth:`solve` in closed form (no limits): ``(qdot, 1, None)``, or it raises."""

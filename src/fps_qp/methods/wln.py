@@ -57,7 +57,7 @@ class WeightedLeastNorm(Method):
         change): compiles or loads the kernels a step runs."""
         assemble_objective(list(tasks), tick)
         try:    # a warm-up never fails a run: the first tick reports what is wrong
-            fused = self._fused(tick, tasks, limits)
+            fused = self._fused(tick.n, tasks, limits)
             if fused is not None:
                 fused.solve(tick)
             if self.profile is not None:
@@ -75,12 +75,13 @@ class WeightedLeastNorm(Method):
             self._warm = make_warm_backend(self.profile.name, self.profile.settings)
         return self._warm
 
-    def _fused(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]):
-        """The :class:`~fps_qp.methods.fused.FusedQp` of these tasks and limits, or None
-        (another backend, or a task or limit it does not know); decided once per list."""
+    def _fused(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit]):
+        """The :class:`~fps_qp.methods.fused.FusedQp` of these tasks and limits on ``n``
+        joints, or None (another backend, or a task or limit it does not know); decided once
+        per list."""
         plan = self._plan
         if plan is not None and plan[3] is self.profile:
-            if plan[2] is not None and plan[2].fits(tasks, limits, tick.n):
+            if plan[2] is not None and plan[2].fits(tasks, limits, n):
                 return plan[2]
             if plan[2] is None and _same(plan[0], tasks) and _same(plan[1], limits):
                 return None
@@ -89,22 +90,15 @@ class WeightedLeastNorm(Method):
             from .fused import FusedQp
 
             direct = None if self.profile is None else getattr(self._warm_backend(), "direct", None)
-            fused = FusedQp.of(list(tasks), list(limits), direct, tick.n, closed_form=self.profile is None)
+            fused = FusedQp.of(list(tasks), list(limits), direct, n, closed_form=self.profile is None)
         self._plan = (tuple(tasks), tuple(limits), fused, self.profile)
         return fused
 
     def step(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> np.ndarray:
-        fused = self._fused(tick, tasks, limits)
+        fused = self._fused(tick.n, tasks, limits)
         if fused is not None:
-            qdot, flag, constraints = fused.solve(tick)     # the closed form raises itself
-            if self.profile is None:
-                return qdot
-            if flag != fused.NON_FINITE:   # else the general path names the limit
-                self.last_constraints = constraints or _NO_CONSTRAINTS
-                if flag <= 0:
-                    from .warm import daqp_failure
-
-                    raise daqp_failure(flag)
+            qdot = self._fused_result(fused, *fused.solve(tick))
+            if qdot is not None:
                 return qdot
         H, c = assemble_objective(list(tasks), tick)
         if self.profile is None:
@@ -122,8 +116,34 @@ class WeightedLeastNorm(Method):
         # hard bound slip: the box is exact, so project a valid solution onto it.
         return project_onto_box(qdot, cons.lb, cons.ub)
 
+    def fused_step(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit], q: np.ndarray, error: np.ndarray,
+                   evaluation: np.ndarray, link: np.ndarray, support: np.ndarray, dt: float) -> np.ndarray | None:
+        """:meth:`step` from a fast tick's buffer (:meth:`Method.fused_step`), when this
+        method's own ``step`` is WLN's and the tasks and limits fuse; else None."""
+        if type(self).step is not _OWN_STEP or "step" in self.__dict__:
+            return None     # a step of one's own (a subclass's, or one set on the class or the instance)
+        fused = self._fused(n, tasks, limits)
+        if fused is None:
+            return None
+        return self._fused_result(fused, *fused.solve_buffer(q, error, evaluation, link, support, dt))
+
+    def _fused_result(self, fused, qdot: np.ndarray, flag: int, constraints) -> np.ndarray | None:
+        """``qdot`` of a fused solve; None when a bound or row is not finite (the general path
+        then names the limit); DAQP's failure raised."""
+        if self.profile is None:
+            return qdot     # the closed form raises itself
+        if flag == fused.NON_FINITE:
+            return None
+        self.last_constraints = constraints or _NO_CONSTRAINTS
+        if flag <= 0:
+            from .warm import daqp_failure
+
+            raise daqp_failure(flag)
+        return qdot
+
 
 _NO_CONSTRAINTS = QpConstraints(None, None, None, None, [], [])   # what gather_constraints([]) gives
+_OWN_STEP = WeightedLeastNorm.step   # as this module defined it (a test may swap it on the class)
 
 
 def _same(kept: tuple, given: Sequence) -> bool:
