@@ -211,8 +211,9 @@ class Controller:
     def _faults_at(self, here: Evaluation) -> tuple[str, str] | None:
         """:func:`~fps_qp.faults.configuration_faults` at ``here``, answered at once when the
         fast tick found it clear (no obstacle reached, no links crossing)."""
-        hit, clearance = here._self_hit, here._min_clearance
-        if hit is not None and hit[0] < 0 and (clearance is None or clearance >= 0):
+        hit, clearance, fast = here._self_hit, here._min_clearance, here._fast
+        if fast is not None and (clearance is None or clearance >= 0) and \
+                (hit[0] < 0 if hit is not None else not (self.self_collision and fast.checks_self)):
             return None
         return configuration_faults(self.robot, here.state, here.pairs, self.self_collision, here.min_clearance_m,
                                     hit)
@@ -313,14 +314,14 @@ class Controller:
         tick's buffer for the built-in task of a planar or position space."""
         task = self.target_task
         cached = here._error
-        if cached is not None and cached[0] is task.target:
-            return cached[1]
+        if cached is not None and cached[0] is task and cached[1] == task.target_serial and cached[2] is task.target:
+            return cached[3]
         fast = here._fast
-        if here._state is None and fast.advances and fast.task is task and task.target is not None:
+        if here._state is None and task.target is not None and fast.reads_tip_error(self):
             error = task.space.tip_error(fast.tip(here.buffer), task.target)
         else:
             error = task.error(here.state)
-        here._error = (task.target, error)
+        here._error = (task, task.target_serial, task.target, error)
         return error
 
     def _distance_of(self, error: np.ndarray) -> float:
@@ -351,8 +352,9 @@ class Controller:
             if here.buffer is not None:   # the fused solve from the buffer, its outcome dropped
                 kept = self.method.last_constraints
                 try:
-                    self.method.fused_step(self.robot.n, self.tasks, self.limits, here.q, error, here.buffer,
-                                           pair_index(self.robot.n, here._obstacles)[0], self.robot._support, tick.dt)
+                    self.method.fused_step(self.robot.n, self.tasks, self.limits, self.target_task, error, here.q,
+                                           here.buffer, pair_index(self.robot.n, here._obstacles)[0],
+                                           self.robot._support, tick.dt)
                 except (ArithmeticError, ValueError, NoSolutionFound):   # the first tick reports it
                     pass
                 self.method.last_constraints = kept
@@ -379,9 +381,9 @@ class Controller:
         n = self.robot.n
         try:
             qdot = None
-            if here._state is None and fast.advances:   # the built-in task: ``error`` is its own
-                qdot = self.method.fused_step(n, self.tasks, self.limits, here.q, error, here.buffer,
-                                              pair_index(n, here._obstacles)[0], self.robot._support, dt)
+            if here._state is None and here._fast is fast and fast.advances:   # the built-in task: ``error`` is its own
+                qdot = self.method.fused_step(n, self.tasks, self.limits, self.target_task, error, here.q,
+                                              here.buffer, pair_index(n, here._obstacles)[0], self.robot._support, dt)
             if qdot is None:
                 qdot = self.method.step(here.tick(dt), self.tasks, self.limits)
             if type(qdot) is not np.ndarray or qdot.dtype != _FLOAT:

@@ -163,7 +163,7 @@ class FastTick:
     """
 
     __slots__ = ("robot", "pairs", "task", "space", "singular", "evaluates", "advances", "_robot_methods",
-                 "_rows", "_check_self", "_scene")
+                 "_rows", "checks_self", "_scene")
 
     def __init__(self, robot: Robot, pairs, task, singular) -> None:
         self.robot, self.pairs, self.task, self.singular = robot, pairs, task, singular
@@ -176,7 +176,8 @@ class FastTick:
                          and type(self.space) is TaskSpace and self.space.kind != "pose"
                          and type(singular) is SingularEscape)
         self._rows = len(self.space.rows)
-        self._check_self = checks_self_collision(robot)
+        #: Whether the chain is long enough for the self-collision check.
+        self.checks_self = checks_self_collision(robot)
         self._scene: tuple = (None,)   # (obstacles, radii, their arrays, buffer size) of the last evaluation
 
     def fits(self, controller) -> bool:
@@ -209,7 +210,7 @@ class FastTick:
         skew, offset, parallel = robot._kernel_axis
         obstacles, radii, size = self._scene_arrays()
         buffer = np.empty(size)
-        check = check_self and self._check_self
+        check = check_self and self.checks_self
         starts, ends = robot.solid_link_ends
         smallest, i, j = evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, obstacles, radii,
                                            starts, ends, check, SELF_CONTACT_DISTANCE, buffer)
@@ -223,8 +224,8 @@ class FastTick:
         replaced."""
         scene, radii = self.pairs.scene.obstacles, self.pairs.radii
         cached = self._scene
-        if cached[0] is not scene or cached[1] is not radii:
-            n = self.robot.n
+        if cached[0] is not scene or cached[1] is not radii or (radii is not None and cached[3] is not radii):
+            n = self.robot.n   # radii the kernel cannot read as they are (a list...) are converted every call
             obstacles, link_radii = scene_arrays(self.pairs.scene, n, radii)
             cached = self._scene = (scene, radii, obstacles, link_radii, int(_layout(n, n * obstacles.shape[0])[-1]))
         return cached[2], cached[3], cached[4]
@@ -239,6 +240,15 @@ class FastTick:
         n = self.robot.n
         point, normal, clearance = _views(buffer, n, n * obstacles)[5:]
         return pairs_of(obstacles, point, normal, clearance)
+
+    def reads_tip_error(self, controller) -> bool:
+        """Whether the controller's target error is its task space's built-in one, so that
+        the buffer's tip gives it: this tick's pieces still the controller's, and no ``error``
+        of one's own on the task, its class, its space or the space's class."""
+        task = self.task
+        return (self.advances and self.fits(controller) and EndEffectorTask.error is _TASK_ERROR
+                and TaskSpace.error is _SPACE_ERROR and "error" not in task.__dict__
+                and "error" not in getattr(task.space, "__dict__", _NOTHING))
 
     def tip(self, buffer: np.ndarray) -> np.ndarray:
         """The tip position [m] in :meth:`evaluate`'s buffer (a view)."""
@@ -273,3 +283,5 @@ _STOOD_IN = ("state", "_pinocchio_pass", "integrate")
 
 #: Robot's own methods, as this module was imported (a test may swap them on the class).
 _BUILT_IN = (Robot.state, Robot._pinocchio_pass, Robot.integrate)
+#: The task's and the task space's own error, likewise.
+_TASK_ERROR, _SPACE_ERROR = EndEffectorTask.error, TaskSpace.error

@@ -12,9 +12,12 @@ import numpy as np
 from .fast_tick import FastTick
 from .geometry import ObstaclePairs
 from .robot import KinematicState
+from .task_space import TaskSpace
 from .tasks.base import Tick
 
 __all__ = ["Evaluation", "Step"]
+
+_MEASURE = TaskSpace.measure   # as its module defined it (a test may swap it on the class)
 
 
 class Evaluation:
@@ -38,7 +41,7 @@ class Evaluation:
         self._self_hit: tuple[int, int] | None = None
         #: Known to be a finite configuration (the controller checked it).
         self._finite_q = False
-        self._error: tuple[np.ndarray, np.ndarray] | None = None    # (the target, the task's error)
+        self._error: tuple[tuple, np.ndarray] | None = None    # ((task, its target serial), its error)
         self._tick: Tick | None = None
 
     @property
@@ -63,7 +66,8 @@ class Evaluation:
     def measure(self, space) -> np.ndarray:
         """``space.measure(state)`` (:meth:`~fps_qp.task_space.TaskSpace.measure`), from the
         buffer's tip for a planar or position space."""
-        if self._state is None and space.kind != "pose":
+        if self._state is None and type(space).measure is _MEASURE and "measure" not in getattr(space, "__dict__", ()) \
+                and space.kind != "pose":
             return space.measure_tip(self._fast.tip(self.buffer))
         return space.measure(self.state)
 

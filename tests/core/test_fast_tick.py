@@ -481,21 +481,30 @@ def test_a_robot_method_set_on_the_instance_is_called() -> None:
 
 
 @needs_numba
-@pytest.mark.parametrize("name", ["case_study_2", "panda_spheres"])
-def test_a_tick_of_the_built_in_pieces_builds_no_state_or_pairs(name: str, monkeypatch) -> None:
+@pytest.mark.parametrize("name, self_collision", [("case_study_2", True), ("case_study_2", False),
+                                                  ("panda_spheres", True)])
+def test_a_tick_of_the_built_in_pieces_builds_no_state_or_pairs(name: str, self_collision: bool,
+                                                                monkeypatch) -> None:
     """The kinematics and pairs stay in the fast tick's buffer: a whole run builds the state
     and pairs objects only at its start (the warm-up's tick) and where the general path takes
     a tick; a reader of ``next_state`` still gets the general path's values."""
-    built = {"state": 0, "pairs": 0}
-    state_of, pairs_of = fast_tick.FastTick.state_of, fast_tick.FastTick.pairs_of
-    monkeypatch.setattr(fast_tick.FastTick, "state_of",
-                        lambda self, *a: built.__setitem__("state", built["state"] + 1) or state_of(self, *a))
-    monkeypatch.setattr(fast_tick.FastTick, "pairs_of",
-                        lambda self, *a: built.__setitem__("pairs", built["pairs"] + 1) or pairs_of(self, *a))
-    config = fps_qp.load_config(EXPERIMENTS / f"{name}.yaml")
+    built = {"state": 0, "pairs": 0, "evaluations": 0, "general": 0}
+
+    def counted(key, function):
+        def call(*args):
+            built[key] += 1
+            return function(*args)
+        return call
+
+    for key, owner, attribute in [("state", fast_tick.FastTick, "state_of"), ("pairs", fast_tick.FastTick, "pairs_of"),
+                                  ("evaluations", fast_tick.FastTick, "evaluate"), ("general", Robot, "state")]:
+        monkeypatch.setattr(owner, attribute, counted(key, getattr(owner, attribute)))
+    monkeypatch.setattr(fast_tick, "_BUILT_IN", (Robot.state,) + fast_tick._BUILT_IN[1:])   # the counted one
+    config = fps_qp.load_config(EXPERIMENTS / f"{name}.yaml", {"controller.self_collision": self_collision})
     controller = fps_qp.Controller.from_config(config)
     result = fps_qp.run(config, controller=controller)
-    assert result.status == "reached" and result.iterations > 100
+    assert result.status == "reached" and result.iterations > 100 and controller._fast.evaluates
+    assert built["evaluations"] >= result.iterations and built["general"] <= 5, (built, result.iterations)  # the checks before the loop
     assert built["state"] <= 3 + controller.singular.escapes and built["pairs"] <= 3, (built, result.iterations)
     step = controller.step(result.trajectory_q[-2], config.controller.dt)
     expected = controller.robot.state(step.q_next)
@@ -526,3 +535,92 @@ def test_a_method_step_of_ones_own_is_called() -> None:
     for _ in range(2):
         q = controller.step(q, 0.01).q_next
     assert calls == ["instance"] * 3 + ["subclass"] * 2
+
+
+def test_a_target_set_again_from_the_same_array_is_seen() -> None:
+    """The controller keeps each evaluation's error per target set: setting the task's
+    target again from the same array, changed in place, gives the new error (the task's own
+    cache is reset by ``set_target``, and so must the controller's be)."""
+    controller = fps_qp.Controller.from_config(fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml"))
+    q = controller.q0
+    target = np.array([0.10, 0.15])
+    controller.target_task.set_target(target)
+    first = controller.distance(q)
+    target[0] += 0.02
+    controller.target_task.set_target(target)
+    tip = controller.robot.state(q).tip[:2]
+    assert controller.distance(q) == math.sqrt(float((target - tip).dot(target - tip))) != first
+
+
+def _first_ticks(change, ticks: int = 4, experiment: str = "case_study_2") -> list:
+    """``change(controller)`` after one tick, then ``ticks`` more: what they returned."""
+    config = fps_qp.load_config(EXPERIMENTS / f"{experiment}.yaml")
+    controller = fps_qp.Controller.from_config(config)
+    q = controller.step(controller.q0, 0.01).q_next
+    change(controller)
+    out = []
+    for _ in range(ticks):
+        step = controller.step(q, 0.01)
+        out.append((bits(step.qdot), bits(step.q_next), step.distance, step.min_clearance_m, step.fault))
+        q = step.q_next
+    return out
+
+
+def _own_error(controller) -> None:
+    task = controller.target_task
+    task.error = lambda state: EndEffectorTask.error(task, state) + np.array([0.05, 0.0])
+
+
+class _ShiftedSpace(TaskSpace):
+    def error(self, state, target):
+        return super().error(state, target) + np.array([0.0, 0.03])
+
+
+def _own_space(controller) -> None:
+    controller.target_task.space = _ShiftedSpace()
+
+
+def _replaced_task(controller) -> None:
+    import copy
+
+    k = next(k for k, task in enumerate(controller.tasks) if type(task) is EndEffectorTask)
+    other = copy.copy(controller.tasks[k])
+    other.set_target(np.array([0.0, 0.3]))
+    controller.tasks[k] = other
+
+
+def _radii_in_place(controller) -> None:
+    pairs = controller.obstacle_pairs
+    pairs.radii = [0.01] * controller.robot.n   # a list: what the kernel reads is converted from it
+    controller.step(controller.q0, 0.01)
+    pairs.radii[:] = [0.03] * controller.robot.n
+
+
+@pytest.mark.parametrize("change", [_own_error, _own_space, _replaced_task, _radii_in_place],
+                         ids=["error on the task", "a space with its own error", "a task replaced in the list",
+                              "radii list changed in place"])
+def test_what_one_changes_between_ticks_is_what_the_next_tick_reads(change, monkeypatch) -> None:
+    """Found by the review: an error of one's own, a replaced end-effector task and link
+    radii changed in place are what the next ticks read, as on the general path."""
+    fast = _first_ticks(change)
+    with monkeypatch.context() as patch:
+        _general(patch)
+        general = _first_ticks(change)
+    assert fast == general
+
+
+def test_a_space_with_its_own_measure_is_what_the_loop_records() -> None:
+    """Found by the review: the recorded tips are the space's own ``measure`` (the buffer's
+    tip stands in for the built-in one only)."""
+    class Offset(TaskSpace):
+        def measure(self, state):
+            return super().measure(state) + 1e-3
+
+    config = fps_qp.load_config(EXPERIMENTS / "case_study_2.yaml")
+    controller = fps_qp.Controller.from_config(config)
+    controller.target_task.space = Offset()
+    result = fps_qp.run(config, controller=controller)
+    qs, tips = np.asarray(result.trajectory_q), np.asarray(result.trajectory_tip)
+    assert result.iterations > 100
+    for k in (0, 1, len(qs) // 2, len(qs) - 1):
+        assert np.array_equal(tips[k], controller.robot.state(qs[k]).tip[:2] + 1e-3), k

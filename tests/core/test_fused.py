@@ -200,7 +200,7 @@ def twin(controller: fps_qp.Controller) -> dict:
         seen["fused"] += fused_is_used(method)
         return (forward or _Forward(step)).step(tick, tasks, limits) if got[0] == "raised" else got[1]   # raises again
 
-    def checked_buffer(n, tasks, limits, q, error, buffer, link, support, dt):
+    def checked_buffer(n, tasks, limits, task, error, q, buffer, link, support, dt):
         here = controller.evaluate(q)
         assert here.buffer is buffer
         fast = here._fast   # the state and pairs of the buffer, without touching the evaluation
@@ -208,7 +208,7 @@ def twin(controller: fps_qp.Controller) -> dict:
         assert bits(error) == bits(controller.target_task.space.error(tick.state, controller.target_task.target))
         seen["buffer"] += 1
         return checked(tick, tasks, limits, _Forward(lambda tick, tasks, limits: own_fused_step(
-            n, tasks, limits, q, error, buffer, link, support, dt), method))
+            n, tasks, limits, task, error, q, buffer, link, support, dt), method))
 
     def own_fused_step(*args):
         del method.step     # the checked step set on the instance would make fused_step stand aside

@@ -71,13 +71,15 @@ class Method:
         """
         raise NotImplementedError
 
-    def fused_step(self, n: int, tasks: "Sequence[Task]", limits: "Sequence[Limit]", q: np.ndarray,
-                   error: np.ndarray, evaluation: np.ndarray, link: np.ndarray, support: np.ndarray,
-                   dt: float) -> "np.ndarray | None":
-        """:meth:`step` computed from the controller's fast tick (:mod:`fps_qp.fast_tick`):
-        its ``evaluation`` buffer, the task's ``error``, each pair's ``link`` and the robot's
-        ``support``, without the tick's objects. None (the default): the controller builds
-        the tick and calls :meth:`step`."""
+    def fused_step(self, n: int, tasks: "Sequence[Task]", limits: "Sequence[Limit]", task: "Task",
+                   error: np.ndarray, q: np.ndarray, evaluation: np.ndarray, link: np.ndarray,
+                   support: np.ndarray, dt: float) -> "np.ndarray | None":
+        """:meth:`step` at ``q`` computed from the controller's fast tick
+        (:mod:`fps_qp.fast_tick`): its ``evaluation`` buffer, ``error`` (the target ``task``'s,
+        an end-effector task of ``tasks``), each pair's ``link`` and the robot's ``support``,
+        without the tick's objects. None (the default), or when ``error`` is not the error of
+        the task the method's solve tracks: the controller builds the tick and calls
+        :meth:`step`."""
         return None
 
     def warm_up(self, tick: "Tick", tasks: "Sequence[Task]", limits: "Sequence[Limit]") -> None:

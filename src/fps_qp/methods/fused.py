@@ -272,8 +272,9 @@ class FusedQp:
         self._lapack = lapack() if direct is None else None
         self.kinds = np.array([TASK_KINDS[type(t)] for t in tasks], dtype=np.int64)
         self.limit_kinds = np.array([LIMIT_KINDS[type(limit)] for limit in limits], dtype=np.int64)
-        self._primary = next(t for t in tasks if type(t) is EndEffectorTask)
-        self._axes, self._space = self._primary.axes, self._primary.space
+        #: The end-effector task whose error the solve reads.
+        self.primary = next(t for t in tasks if type(t) is EndEffectorTask)
+        self._axes, self._space = self.primary.axes, self.primary.space
         self._obstacle = next((t for t in tasks if type(t) is ObstacleTask), None)
         self._joint_limit = next((t for t in tasks if type(t) is JointLimitTask), None)
         self._damper_index = next((k for k, limit in enumerate(limits) if type(limit) is ObstacleDamper), -1)
@@ -322,7 +323,7 @@ class FusedQp:
         same objects, the same arrays, the same task axes and space). A tuple compares its
         items by identity first, so the first two tests never call a task's ``==``; the arrays
         are compared by identity only."""
-        primary = self._primary
+        primary = self.primary
         return (n == self.n and tuple(tasks) == self.tasks and tuple(limits) == self.limits
                 and primary.axes is self._axes and primary.space is self._space
                 and all(map(operator.is_, self._array_sources(), self._sources)))
@@ -333,7 +334,7 @@ class FusedQp:
         weights, f = self.weights, self.fparams
         for k, task in enumerate(self.tasks):
             weights[k] = task.weight
-        primary = self._primary
+        primary = self.primary
         f[0], f[1] = primary.gain_at(dt), primary.max_tip_speed
         if self._obstacle is not None:
             f[2] = self._obstacle.influence
@@ -359,7 +360,7 @@ class FusedQp:
         :data:`NON_FINITE`)."""
         state, pairs = tick.state, tick.pairs
         form = self._refresh(tick.dt)
-        primary = self._primary
+        primary = self.primary
         link = pairs.link if pairs.link.dtype == np.int64 else pairs.link.astype(np.int64)
         if self._direct is None:
             return self._solve_closed_form(state, pairs, link)
@@ -380,7 +381,7 @@ class FusedQp:
         ``support``: the robot's), with the task's ``error`` there: the same kernels, no
         state or pairs objects."""
         form = self._refresh(dt)
-        primary = self._primary
+        primary = self.primary
         if self._direct is None:
             n = self.n
             H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
@@ -409,9 +410,9 @@ class FusedQp:
         n = self.n
         H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
         potrf, gesv, uplo = self._lapack
-        status = fused_closed_form_kernel(self.kinds, self.weights, self.fparams, self._primary.axes, self.arrays,
+        status = fused_closed_form_kernel(self.kinds, self.weights, self.fparams, self.primary.axes, self.arrays,
                                           state.tip_jacobian, state.jacobian_world, state.support, state.q,
-                                          self._primary.error(state), pairs.point, pairs.normal, link,
+                                          self.primary.error(state), pairs.point, pairs.normal, link,
                                           pairs.clearance, H, c, x, np.empty(2 * n * n),
                                           np.zeros(n + 5, dtype=np.int32), uplo, potrf, gesv)
         if status:

@@ -116,15 +116,16 @@ class WeightedLeastNorm(Method):
         # hard bound slip: the box is exact, so project a valid solution onto it.
         return project_onto_box(qdot, cons.lb, cons.ub)
 
-    def fused_step(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit], q: np.ndarray, error: np.ndarray,
-                   evaluation: np.ndarray, link: np.ndarray, support: np.ndarray, dt: float) -> np.ndarray | None:
+    def fused_step(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit], task: Task, error: np.ndarray,
+                   q: np.ndarray, evaluation: np.ndarray, link: np.ndarray, support: np.ndarray,
+                   dt: float) -> np.ndarray | None:
         """:meth:`step` from a fast tick's buffer (:meth:`Method.fused_step`), when this
         method's own ``step`` is WLN's and the tasks and limits fuse; else None."""
         if type(self).step is not _OWN_STEP or "step" in self.__dict__:
             return None     # a step of one's own (a subclass's, or one set on the class or the instance)
         fused = self._fused(n, tasks, limits)
-        if fused is None:
-            return None
+        if fused is None or fused.primary is not task:
+            return None     # ``error`` is not the error of the task this solve tracks
         return self._fused_result(fused, *fused.solve_buffer(q, error, evaluation, link, support, dt))
 
     def _fused_result(self, fused, qdot: np.ndarray, flag: int, constraints) -> np.ndarray | None:

@@ -96,6 +96,8 @@ class EndEffectorTask(Task):
         self.feedforward = np.zeros(dim)
         self._error_of: tuple[KinematicState, np.ndarray] | None = None
         self._jacobian_of: tuple[KinematicState, np.ndarray] | None = None
+        #: Counts the targets set: a cache of the error keys on it (the controller's does).
+        self.target_serial = 0
 
     def set_target(self, target: np.ndarray, feedforward: np.ndarray | None = None) -> None:
         """Track ``target`` (a row of the task's width: x, y[, z][, qx, qy, qz, qw]) with the
@@ -103,6 +105,7 @@ class EndEffectorTask(Task):
         self.target = np.asarray(target, dtype=float)
         self.feedforward = np.zeros(self.space.dim) if feedforward is None else np.asarray(feedforward, dtype=float)
         self._error_of = self._jacobian_of = None
+        self.target_serial += 1
 
     def error(self, state: KinematicState) -> np.ndarray:
         """``x_d - x`` in the task rows (for a pose ``(p_d - p, log3(R_d R^T))``), computed
