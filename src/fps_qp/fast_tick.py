@@ -163,7 +163,7 @@ class FastTick:
     """
 
     __slots__ = ("robot", "pairs", "task", "space", "singular", "evaluates", "advances", "_robot_methods",
-                 "_rows", "checks_self", "_scene")
+                 "_rows", "checks_self", "_scene", "_tip_at", "_tip_jacobian_at")
 
     def __init__(self, robot: Robot, pairs, task, singular) -> None:
         self.robot, self.pairs, self.task, self.singular = robot, pairs, task, singular
@@ -179,6 +179,7 @@ class FastTick:
         #: Whether the chain is long enough for the self-collision check.
         self.checks_self = checks_self_collision(robot)
         self._scene: tuple = (None,)   # (obstacles, radii, their arrays, buffer size) of the last evaluation
+        self._tip_at, self._tip_jacobian_at = (int(at) for at in _layout(robot.n, 0)[:4:3])   # where they sit
 
     def fits(self, controller) -> bool:
         """Whether the controller still holds the pieces this was built for."""
@@ -252,13 +253,12 @@ class FastTick:
 
     def tip(self, buffer: np.ndarray) -> np.ndarray:
         """The tip position [m] in :meth:`evaluate`'s buffer (a view)."""
-        at = 6 * self.robot.n
+        at = self._tip_at
         return buffer[at:at + 3]
 
     def tip_jacobian(self, buffer: np.ndarray) -> np.ndarray:
         """The tip Jacobian, shape (3, n), in :meth:`evaluate`'s buffer (a view)."""
-        n = self.robot.n
-        at = _layout(n, 0)[3]
+        n, at = self.robot.n, self._tip_jacobian_at
         return buffer[at:at + 3 * n].reshape(3, n)
 
 
