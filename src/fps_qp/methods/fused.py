@@ -383,16 +383,10 @@ class FusedQp:
         form = self._refresh(dt)
         primary = self.primary
         if self._direct is None:
-            n = self.n
-            H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
-            potrf, gesv, uplo = self._lapack
+            work = self._closed_form_work()
             status = fused_closed_form_buffer_kernel(self.kinds, self.weights, self.fparams, primary.axes, self.arrays,
-                                                     support, q, error, link, evaluation, H, c, x,
-                                                     np.empty(2 * n * n), np.zeros(n + 5, dtype=np.int32), uplo,
-                                                     potrf, gesv)
-            if status:
-                raise_for(int(status))
-            return x, 1, None
+                                                     support, q, error, link, evaluation, *work)
+            return _closed_form_answer(status, work[2])
         p = link.size
         out, x, sense = self._qp_buffers(p)
         direct = self._direct
@@ -407,14 +401,24 @@ class FusedQp:
 
     def _solve_closed_form(self, state, pairs, link) -> tuple[np.ndarray, int, None]:
         """:meth:`solve` in closed form (no limits): ``(qdot, 1, None)``, or it raises."""
-        n = self.n
-        H, c, x = np.empty((n, n)), np.empty(n), np.empty(n)
-        potrf, gesv, uplo = self._lapack
+        work = self._closed_form_work()
         status = fused_closed_form_kernel(self.kinds, self.weights, self.fparams, self.primary.axes, self.arrays,
                                           state.tip_jacobian, state.jacobian_world, state.support, state.q,
                                           self.primary.error(state), pairs.point, pairs.normal, link,
-                                          pairs.clearance, H, c, x, np.empty(2 * n * n),
-                                          np.zeros(n + 5, dtype=np.int32), uplo, potrf, gesv)
-        if status:
-            raise_for(int(status))
-        return x, 1, None
+                                          pairs.clearance, *work)
+        return _closed_form_answer(status, work[2])
+
+    def _closed_form_work(self) -> tuple:
+        """The closed-form kernel's last arguments: new ``H``, ``c``, ``x`` and LAPACK's work
+        arrays, then ``uplo`` and the ``dpotrf``/``dgesv`` addresses."""
+        n = self.n
+        potrf, gesv, uplo = self._lapack
+        return (np.empty((n, n)), np.empty(n), np.empty(n), np.empty(2 * n * n), np.zeros(n + 5, dtype=np.int32),
+                uplo, potrf, gesv)
+
+
+def _closed_form_answer(status: int, x: np.ndarray) -> tuple[np.ndarray, int, None]:
+    """``(qdot, 1, None)`` of a closed-form solve, or LAPACK's failure raised."""
+    if status:
+        raise_for(int(status))
+    return x, 1, None
