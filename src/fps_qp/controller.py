@@ -352,9 +352,7 @@ class Controller:
             if here.buffer is not None:   # the fused solve from the buffer, its outcome dropped
                 kept = self.method.last_constraints
                 try:
-                    self.method.fused_step(self.robot.n, self.tasks, self.limits, self.target_task, error, here.q,
-                                           here.buffer, pair_index(self.robot.n, here._obstacles)[0],
-                                           self.robot._support, tick.dt)
+                    self._fused_step(here, error, tick.dt)
                 except (ArithmeticError, ValueError, NoSolutionFound):   # the first tick reports it
                     pass
                 self.method.last_constraints = kept
@@ -382,8 +380,7 @@ class Controller:
         try:
             qdot = None
             if here._state is None and here._fast is fast and fast.advances:   # the built-in task: ``error`` is its own
-                qdot = self.method.fused_step(n, self.tasks, self.limits, self.target_task, error, here.q,
-                                              here.buffer, pair_index(n, here._obstacles)[0], self.robot._support, dt)
+                qdot = self._fused_step(here, error, dt)
             if qdot is None:
                 qdot = self.method.step(here.tick(dt), self.tasks, self.limits)
             if type(qdot) is not np.ndarray or qdot.dtype != _FLOAT:
@@ -406,6 +403,13 @@ class Controller:
                                   f"the joint velocity has shape {qdot.shape}, expected ({n},)")
             return np.zeros(n), ("solver_failed", f"at iteration {self.ticks + 1}: {err}")
         return qdot, None    # its finite check comes with the integration (_advance, or the fast tick)
+
+    def _fused_step(self, here: Evaluation, error: np.ndarray, dt: float) -> np.ndarray | None:
+        """The method's :meth:`~fps_qp.methods.base.Method.fused_step` from ``here``'s buffer,
+        with the target task's ``error`` there."""
+        n = self.robot.n
+        return self.method.fused_step(n, self.tasks, self.limits, self.target_task, error, here.q, here.buffer,
+                                      pair_index(n, here._obstacles)[0], self.robot._support, dt)
 
     def _active_of(self, here: Evaluation, dt: float, qdot: np.ndarray) -> Callable[[], tuple[str, ...]] | None:
         """The ``active`` names of this solve, worked out only if someone asks."""

@@ -27,8 +27,8 @@ if TYPE_CHECKING:
     from .scene import Scene
 
 __all__ = ["SELF_CONTACT_DISTANCE", "ObstaclePairs", "chain_collision_kernel", "first_chain_self_collision",
-           "first_self_collision", "link_obstacle_pairs", "pair_arrays", "pair_index", "pairs_kernel", "pairs_of", "rows_kernel",
-           "scene_arrays", "self_collision_pairs"]
+           "first_self_collision", "link_obstacle_pairs", "pair_arrays", "pair_index", "pairs_kernel", "pairs_of",
+           "rows_kernel", "scene_arrays", "self_collision_pairs"]
 
 #: Segments closer than this [m] count as touching (what :func:`first_self_collision` reports).
 SELF_CONTACT_DISTANCE = 1e-9
