@@ -101,17 +101,9 @@ def run_fps_qp(config, positions, quats, task: str, cap: int) -> list[dict]:
         ctrl.reset()
         t0 = pc()
         ctrl.set_target(p, quat if task == "pose" else None)
-        q, outcome, ticks = q0, "cap", 0
-        while ticks < cap:
-            if ctrl.target_reached(q):
-                outcome = "reached"
-                break
-            step = ctrl.step(q, dt)
-            if step.fault is not None:
-                outcome = step.fault[0]
-                break
-            q, ticks = step.q_next, ticks + 1
-        out.append({"outcome": outcome, "ticks": ticks, "seconds": pc() - t0})
+        track = ctrl.track(q0, dt, cap)      # Controller.step's ticks until reached, a fault or the cap
+        outcome = {"reached": "reached", "ticks": "cap"}.get(track.stop) or track.fault[0]
+        out.append({"outcome": outcome, "ticks": track.ticks, "seconds": pc() - t0})
     return out
 
 

@@ -24,6 +24,7 @@ the error's direction of most negative curvature, for every method (:mod:`fps_qp
 from __future__ import annotations
 
 import math
+import operator
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
@@ -43,6 +44,7 @@ from .tasks.primary import EndEffectorTask, end_effector_task
 
 if TYPE_CHECKING:
     from .config import Config
+    from .tracking import Track
 
 __all__ = ["Controller", "Evaluation", "Step"]   # the last two from fps_qp.step
 
@@ -93,9 +95,14 @@ class Controller:
         self.ticks = 0                 # solves so far
         self.targets_reached = 0
         self._reached = False
+        #: For track's stall check: the closest distance to this target [m], the ticks on it
+        #: until then, the ticks on it so far.
+        self._closest = [math.inf, 0, 0]
         self._last: tuple[bytes, Evaluation] | None = None
         self.singular = SingularEscape()   # leaves a saddle of the task error (fps_qp.singular)
         self._fast: FastTick | None = None   # the compiled tick of these pieces (fps_qp.fast_tick)
+        self._tracking = None   # the fused ticks of the last track() (fps_qp.tracking)
+        self._warmed: tuple | None = None   # the pieces warm_up compiled the kernels of
         self._set_default_target()
 
     @classmethod
@@ -158,7 +165,14 @@ class Controller:
         feedforward = None if velocity is None else _finite_vector(velocity, space.dim, "velocity")
         self.target_task.set_target(target, feedforward)
         self._reached = False
+        self._closest[:] = (math.inf, 0, 0)
         self.method.on_new_target()
+
+    @staticmethod
+    def _checked_dt(dt) -> float:
+        if not (type(dt) is float or isinstance(dt, (int, float, np.floating, np.integer))) or not 0.0 < float(dt) < math.inf:
+            raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
+        return float(dt)
 
     def _checked_q(self, q) -> np.ndarray:
         if type(q) is np.ndarray and q.dtype == _FLOAT and q.shape == self._q_shape:
@@ -176,8 +190,7 @@ class Controller:
                 non-finite ``q`` is a ``non_finite`` fault, as a measurement can be).
         """
         q = self._checked_q(q)
-        if not (type(dt) is float or isinstance(dt, (int, float, np.floating, np.integer))) or not 0.0 < float(dt) < math.inf:
-            raise ValueError(f"dt: must be a finite number of seconds > 0, got {dt!r}")
+        dt = self._checked_dt(dt)
         fast = self._fast_tick()
         here = self._measured(q, fast)
         if here is None:
@@ -187,10 +200,37 @@ class Controller:
         error = self._error_at(here)
         distance = self._distance_of(error)
         reached = self._arrived(distance)
-        pose = self._pose
-        dt = float(dt)
         if not self._reached:
             self.method.before_solve(self.ticks, self.targets_reached)   # a reached target costs FPS nothing
+        return self._solved_step(here, error, distance, reached, dt, fast)
+
+    def set_waypoint(self, path: np.ndarray, waypoint: int, path_speed: float = 0.05) -> None:
+        """:meth:`set_target` of row ``waypoint`` of ``path`` (shape (r, ``space.width``)),
+        with the path's own velocity there (:meth:`~fps_qp.task_space.TaskSpace.feedforward`)
+        when a method or task reads it."""
+        from .tracking import set_waypoint
+
+        set_waypoint(self, path, waypoint, path_speed, self.reads_feedforward)
+
+    def track(self, q: np.ndarray, dt: float, max_ticks: int, deadline: float = math.inf, stall_ticks: int = 0,
+              path: np.ndarray | None = None, waypoint: int = 0, path_speed: float = 0.05) -> "Track":
+        """Tick (:meth:`step`'s ticks, bit for bit) from ``q`` toward the target until it is
+        within tolerance, a fault, at most ``max_ticks`` ticks, ``time.perf_counter()`` past
+        ``deadline``, or ``stall_ticks`` ticks (0: never) not 1 um closer than the closest
+        since the target was set; with a ``path`` whose row ``waypoint`` is the target
+        (:meth:`set_waypoint`), go on with each next row when it is reached, to the last.
+        Returns a :class:`~fps_qp.tracking.Track` (where it stopped, why, and each tick's
+        ``q_next``, measure and clearance); with the built-in pieces a tick is two compiled
+        calls around Pinocchio's pass (:mod:`fps_qp.tracking`)."""
+        from .tracking import track
+
+        return track(self, q, dt, max_ticks, deadline, stall_ticks, path, waypoint, path_speed)
+
+    def _solved_step(self, here: Evaluation, error: np.ndarray, distance: float, reached: bool, dt: float,
+                     fast: FastTick) -> Step:
+        """The rest of :meth:`step` once the method was told of the solve: the solve, the
+        integration, the evaluation at ``q_next`` and its collision check."""
+        pose = self._pose
         qdot, fault = self._solve(here, dt, error, fast)
         if fault is None:
             q_next = None
@@ -254,6 +294,7 @@ class Controller:
         self.ticks = 0
         self.targets_reached = 0
         self._last = None
+        self._closest[:] = (math.inf, 0, 0)
         for task in self.tasks:
             task.weight = task.base_weight
         self.method.reset()
@@ -340,7 +381,14 @@ class Controller:
 
     def warm_up(self, q: np.ndarray, dt: float) -> None:
         """Compile or load every kernel a tick runs, without changing any state, so that a
-        machine's first run does not time numba's compilation as IK work."""
+        machine's first run does not time numba's compilation as IK work (once for the same
+        pieces and ``dt``)."""
+        pieces = (float(dt), self.self_collision, self.robot, self.method, self.obstacle_pairs, self.scene.obstacles,
+                  *self.tasks, *self.limits)
+        warmed, self._warmed = self._warmed, pieces
+        if warmed and warmed[:2] == pieces[:2] and len(warmed) == len(pieces) and \
+                all(map(operator.is_, warmed[2:], pieces[2:])):
+            return
         here = self.evaluate(q)
         tick = here.tick(float(dt))
         self.method.warm_up(tick, self.tasks, self.limits)

@@ -75,21 +75,18 @@ class _Record:
         self.wps = [0]
         self.min_clear = here.min_clearance_m
 
-    def add(self, step, wp: int) -> None:
-        self.qs.append(step.q_next)   # a new array every iteration, never written to
-        self.tips.append(step.next_measure(self.space))
-        self.wps.append(wp)
-        if step.min_clearance_m is not None:
-            self.min_clear = min(self.min_clear, step.min_clearance_m)
-
-
-def _set_waypoint(controller: Controller, path: np.ndarray, wp: int, path_speed: float,
-                  feedforward: bool = True) -> None:
-    space = controller.space
-    row = path[wp]
-    p = len(space.rows)
-    velocity = space.feedforward(path, wp, path_speed) if feedforward else None
-    controller.set_target(row[:p], row[p:] if space.kind == "pose" else None, velocity)
+    def extend(self, track, wp: int) -> None:
+        """The ticks of one :meth:`Controller.track` call from waypoint ``wp``."""
+        self.qs.extend(track.qs)   # new arrays, never written to
+        self.tips.extend(track.measures)
+        done = 0
+        for at in track.reached_at:     # the ticks on each waypoint reached, then on the last one
+            self.wps.extend([wp] * (at - done))
+            done, wp = at, wp + 1
+        self.wps.extend([wp] * (track.ticks - done))
+        for clearance in track.clearances:
+            if clearance is not None:
+                self.min_clear = min(self.min_clear, clearance)
 
 
 def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
@@ -108,14 +105,13 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
     record = _Record(controller, q)
     per_waypoint: list[int] = []
     wp = on_wp = 0
-    best_error, best_at = np.inf, 0      # closest approach to the current waypoint, and when
     code = reason = None
-    feedforward = controller.reads_feedforward   # the path's velocity, only for those who read it
-    _set_waypoint(controller, path, 0, settings.path_speed, feedforward)
+    controller.set_waypoint(path, 0, settings.path_speed)
     # Compile or load the kernels before the clock starts, so that a machine's first run
     # does not time numba's compilation as IK work.
     controller.warm_up(q, dt)
     start = time.perf_counter()
+    wall_budget = settings.max_wall_time_s - settings.spent_before_s
     next_report = start + 0.5
 
     def finish() -> LoopOutcome:
@@ -125,29 +121,33 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
                            None if changes is None else list(changes), per_waypoint)
 
     while True:
-        distance = controller.distance(q)
-        if distance <= controller.tolerance and controller.target_reached(q):
-            per_waypoint.append(on_wp)
-            on_wp = 0
-            best_error, best_at = np.inf, 0
-            wp += 1
-            if wp == len(path):
-                return finish()
-            _set_waypoint(controller, path, wp, settings.path_speed, feedforward)
-            continue
-        if distance < best_error - 1e-6:
-            best_error, best_at = distance, on_wp
-        elif settings.stall_iterations and on_wp - best_at > settings.stall_iterations:
+        # Tick along the path until its end, or a fault, a budget or a report is due.
+        deadline = start + wall_budget if progress is None else min(start + wall_budget, next_report)
+        track = controller.track(q, dt, settings.max_iterations - controller.ticks, deadline,
+                                 settings.stall_iterations, path, wp, settings.path_speed)
+        record.extend(track, wp)
+        done = 0
+        for at in track.reached_at:
+            per_waypoint.append(on_wp + at - done)
+            on_wp, done = 0, at
+        on_wp += track.ticks - done
+        q, wp = track.q, track.waypoint
+        if track.reached:
+            return finish()
+        if track.stop == "fault":
+            code, reason = track.fault
+            return finish()
+        if track.stop == "stalled":
             code, reason = "budget", (f"stalled: {settings.stall_iterations} iterations without getting closer "
-                                      f"to waypoint {wp + 1} of {len(path)} ({distance * 1000:.2f} mm away; "
+                                      f"to waypoint {wp + 1} of {len(path)} ({track.distance * 1000:.2f} mm away; "
                                       "a singular configuration, or the secondary tasks outweigh the primary)")
             return finish()
-        if controller.ticks >= settings.max_iterations:
+        if track.stop == "ticks":
             code, reason = "budget", (f"iteration budget of {settings.max_iterations} exhausted "
                                       f"at waypoint {wp + 1} of {len(path)}")
             return finish()
-        now = time.perf_counter()
-        if now - start > settings.max_wall_time_s - settings.spent_before_s:
+        now = time.perf_counter()     # the deadline: the wall-time budget, or a report
+        if now - start > wall_budget:
             code, reason = "budget", (f"wall-time budget of {settings.max_wall_time_s:g} s exhausted "
                                       f"at waypoint {wp + 1} of {len(path)}"
                                       + (f" (planning took {settings.spent_before_s:.3g} s of it)"
@@ -156,11 +156,3 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
         if progress is not None and now >= next_report:
             progress(controller.ticks, wp, len(path))
             next_report = now + 0.5
-        step = controller.step(q, dt)
-        if step.moved:
-            on_wp += 1
-            record.add(step, wp)
-        if step.fault is not None:
-            code, reason = step.fault
-            return finish()
-        q = step.q_next

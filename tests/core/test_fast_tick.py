@@ -21,7 +21,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import fps_qp
-from fps_qp import fast_tick
+from fps_qp import fast_tick, tracking
 from fps_qp.compiled import COMPILED, interpreted
 from fps_qp.faults import CapsulePairs, capsule_pairs
 from fps_qp.geometry import first_chain_self_collision, link_obstacle_pairs, scene_arrays
@@ -497,7 +497,8 @@ def test_a_tick_of_the_built_in_pieces_builds_no_state_or_pairs(name: str, self_
         return call
 
     for key, owner, attribute in [("state", fast_tick.FastTick, "state_of"), ("pairs", fast_tick.FastTick, "pairs_of"),
-                                  ("evaluations", fast_tick.FastTick, "evaluate"), ("general", Robot, "state")]:
+                                  ("evaluations", fast_tick.FastTick, "evaluate"), ("general", Robot, "state"),
+                                  ("evaluations", tracking, "evaluation_kernel")]:   # the fused ticks of track
         monkeypatch.setattr(owner, attribute, counted(key, getattr(owner, attribute)))
     monkeypatch.setattr(fast_tick, "_BUILT_IN", (Robot.state,) + fast_tick._BUILT_IN[1:])   # the counted one
     config = fps_qp.load_config(EXPERIMENTS / f"{name}.yaml", {"controller.self_collision": self_collision})

@@ -73,3 +73,36 @@ def test_obstacle_task_uses_only_pairs_inside_the_influence(arm5, scene) -> None
     assert np.all(c == 0)  # xdot_c = 0 (Eq. 22)
     # H is positive semi-definite and rank <= active pairs.
     assert np.linalg.eigvalsh(H).min() > -1e-6
+
+
+@pytest.mark.parametrize("n, count", [(2, 1), (5, 3), (7, 12), (20, 57)])
+def test_the_obstacle_terms_are_the_plain_sums_bit_for_bit(n: int, count: int) -> None:
+    """``obstacle_terms`` copies the rows out and runs four sums side by side: each element
+    of H is still ``sum_k rows[k, a] * (w[k] rows[k, b])`` in k order, so the same bits as
+    the plain triple loop (written here in Python), for any n (not only multiples of 4)."""
+    from fps_qp.geometry import rows_kernel
+    from fps_qp.tasks.obstacles import _activation, obstacle_terms
+
+    rng = np.random.default_rng(n * 100 + count)
+    pairs = count + 3
+    jw = rng.normal(size=(6, n))
+    point, normal = rng.normal(size=(pairs, 3)), rng.normal(size=(pairs, 3))
+    link = rng.integers(0, n, pairs).astype(np.int64)
+    support = np.tril(np.ones((n, n), dtype=bool))
+    influence = 0.04
+    clearance = np.concatenate([rng.uniform(0.0, influence, count), [0.05, 0.06, 0.5]])
+    rng.shuffle(clearance)
+    H = rng.normal(size=(n, n))
+    expected = H.copy()
+    obstacle_terms(jw, support, point, normal, link, clearance, 3e4, influence, H)
+    index = np.flatnonzero(clearance < influence)
+    w = [3e4 * _activation(clearance[p], influence) for p in index]
+    rows = np.empty((index.size, n))
+    rows_kernel(jw, point, normal, link, index.astype(np.int64), support, rows)
+    for a in range(n):
+        for b in range(n):
+            acc = 0.0
+            for k in range(index.size):
+                acc += float(rows[k, a]) * (w[k] * float(rows[k, b]))
+            expected[a, b] += acc
+    assert H.view(np.int64).tobytes() == expected.view(np.int64).tobytes()

@@ -48,11 +48,18 @@ class Method:
     closed_form_only = False
     config_sections: tuple[str, ...] = ()
     reads_feedforward = True
+    #: Whether :meth:`before_solve` changes nothing but the tasks' ``weight`` (FPS's
+    #: scheduler does that): a run of ticks (:meth:`Controller.track
+    #: <fps_qp.controller.Controller.track>`) then checks the other pieces once, before its
+    #: first tick. False for a subclass with its own ``before_solve`` unless it says so.
+    hooks_change_only_weights = True
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
         if "reads_feedforward" not in cls.__dict__ and ("step" in cls.__dict__ or "primary_velocity" in cls.__dict__):
             cls.reads_feedforward = True      # a step (or GGPM's primary velocity) of its own may read it
+        if "before_solve" in cls.__dict__ and "hooks_change_only_weights" not in cls.__dict__:
+            cls.hooks_change_only_weights = False   # it may change anything: each tick checks again
 
     @classmethod
     def from_config(cls, config: "Config", robot: "Robot", tasks: "list[Task]") -> "Method":
@@ -80,6 +87,16 @@ class Method:
         without the tick's objects. None (the default), or when ``error`` is not the error of
         the task the method's solve tracks: the controller builds the tick and calls
         :meth:`step`."""
+        return None
+
+    def tracker(self, n: int, tasks: "Sequence[Task]", limits: "Sequence[Limit]", task: "Task", dt: float,
+                link: np.ndarray, support: np.ndarray):
+        """For a run of ticks over ``dt`` in which nothing changes but the tasks' weights
+        (:meth:`Controller.track <fps_qp.controller.Controller.track>`): an object whose
+        ``step(q, error, evaluation)`` is :meth:`fused_step` followed by the controller's
+        integration, in one compiled call, giving ``q_next`` or None (the controller then
+        takes the tick itself), and whose ``finish()`` leaves :attr:`last_constraints` as
+        those steps would. None (the default): the run calls :meth:`step` tick by tick."""
         return None
 
     def warm_up(self, tick: "Tick", tasks: "Sequence[Task]", limits: "Sequence[Limit]") -> None:

@@ -40,6 +40,11 @@ class FlexiblePrioritySolution(WeightedLeastNorm):
         solver = config.controller.solver
         return cls(scheduler, None if solver == CLOSED_FORM else load_profile(solver))
 
+    @property
+    def hooks_change_only_weights(self) -> bool:
+        """Alg. 5's scheduler changes nothing but the chosen tasks' weights (one of one's own may)."""
+        return type(self.scheduler) is FpsScheduler and type(self).before_solve is FlexiblePrioritySolution.before_solve
+
     def before_solve(self, tick_index: int, target_index: int) -> None:
         self.scheduler.on_iteration(tick_index, target_index)
 

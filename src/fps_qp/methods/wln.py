@@ -32,6 +32,7 @@ class WeightedLeastNorm(Method):
         self.profile = profile
         self._warm = None   # the warm backend (profile.warm), built at the first QP step
         self._plan: tuple | None = None   # (tasks, limits, FusedQp or None, profile) of the last step
+        self._track = None   # the FusedTrack of the last Controller.track
         self.last_constraints = None     # QpConstraints or FusedConstraints (Method.last_constraints)
 
     @classmethod
@@ -51,6 +52,7 @@ class WeightedLeastNorm(Method):
         super().reset()
         self._warm = None
         self._plan = None
+        self._track = None
 
     def warm_up(self, tick: Tick, tasks: Sequence[Task], limits: Sequence[Limit]) -> None:
         """Assemble one objective, and run the fused solve once where it applies (no state
@@ -121,12 +123,40 @@ class WeightedLeastNorm(Method):
                    dt: float) -> np.ndarray | None:
         """:meth:`step` from a fast tick's buffer (:meth:`Method.fused_step`), when this
         method's own ``step`` is WLN's and the tasks and limits fuse; else None."""
-        if type(self).step is not _OWN_STEP or "step" in self.__dict__:
-            return None     # a step of one's own (a subclass's, or one set on the class or the instance)
-        fused = self._fused(n, tasks, limits)
-        if fused is None or fused.primary is not task:
-            return None     # ``error`` is not the error of the task this solve tracks
+        fused = self._own_fused(n, tasks, limits, task)
+        if fused is None:
+            return None
         return self._fused_result(fused, *fused.solve_buffer(q, error, evaluation, link, support, dt))
+
+    def tracker(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit], task: Task, dt: float,
+                link: np.ndarray, support: np.ndarray):
+        """A :class:`~fps_qp.methods.fused.FusedTrack` of :meth:`fused_step`'s solve
+        (:meth:`Method.tracker`), when that applies and the hooks change only weights."""
+        if not self.hooks_change_only_weights or "before_solve" in self.__dict__:
+            return None
+        fused = self._own_fused(n, tasks, limits, task)
+        if fused is None:
+            return None
+        kept = self._track
+        if kept is not None and kept.fits(fused, dt, link, support):
+            kept.restart()
+            return kept
+        from .fused import FusedTrack
+
+        self._track = FusedTrack(fused, dt, link, support, None if self.profile is None else self._keep_constraints,
+                                 reweigh=type(self).before_solve is not Method.before_solve)
+        return self._track
+
+    def _keep_constraints(self, constraints) -> None:
+        self.last_constraints = constraints or _NO_CONSTRAINTS
+
+    def _own_fused(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit], task: Task):
+        """The fused solve of :meth:`fused_step`, or None: a step of one's own (a subclass's,
+        or one set on the class or the instance), or a solve that tracks another task."""
+        if type(self).step is not _OWN_STEP or "step" in self.__dict__:
+            return None
+        fused = self._fused(n, tasks, limits)
+        return None if fused is None or fused.primary is not task else fused
 
     def _fused_result(self, fused, qdot: np.ndarray, flag: int, constraints) -> np.ndarray | None:
         """``qdot`` of a fused solve; None when a bound or row is not finite (the general path
@@ -135,7 +165,7 @@ class WeightedLeastNorm(Method):
             return qdot     # the closed form raises itself
         if flag == fused.NON_FINITE:
             return None
-        self.last_constraints = constraints or _NO_CONSTRAINTS
+        self._keep_constraints(constraints)
         if flag <= 0:
             from .warm import daqp_failure
 

@@ -45,12 +45,39 @@ def obstacle_terms(jw, support, point, normal, link, clearance, weight, influenc
             k += 1
     rows = np.empty((count, n))
     rows_kernel(jw, point, normal, link, index, support, rows)
+    # H[a, b] += sum over k of rows[k, a] * (w[k] rows[k, b]), each sum in k order; the
+    # columns are copied out contiguous and four sums run side by side (the same operations
+    # in the same order for each element, so the same bits, without waiting on one sum).
+    cols = np.empty((n, count))
+    weighted = np.empty((n, count))
+    for k in range(count):
+        for a in range(n):
+            cols[a, k] = rows[k, a]
+            weighted[a, k] = w[k] * rows[k, a]
     for a in range(n):
-        for b in range(n):
+        ca = cols[a]
+        b = 0
+        while b + 4 <= n:
+            w0, w1, w2, w3 = weighted[b], weighted[b + 1], weighted[b + 2], weighted[b + 3]
+            s0 = s1 = s2 = s3 = 0.0
+            for k in range(count):
+                x = ca[k]
+                s0 += x * w0[k]
+                s1 += x * w1[k]
+                s2 += x * w2[k]
+                s3 += x * w3[k]
+            H[a, b] += s0
+            H[a, b + 1] += s1
+            H[a, b + 2] += s2
+            H[a, b + 3] += s3
+            b += 4
+        while b < n:
+            wb = weighted[b]
             acc = 0.0
             for k in range(count):
-                acc += rows[k, a] * (w[k] * rows[k, b])
+                acc += ca[k] * wb[k]
             H[a, b] += acc
+            b += 1
 
 
 def obstacle_activation(clearance: np.ndarray, influence: float) -> np.ndarray:
