@@ -7,9 +7,10 @@ random reachable targets: the forward kinematics (tip position, and tip pose) of
 configurations drawn uniformly inside the joint limits (continuous joints in [-pi, pi]),
 seed ``--seed``. Each target is tracked from the arm's ready pose through
 ``fps_qp.Controller`` (built by ``Controller.from_config``, ``planner.algorithm: none``):
-``set_target``, then ``step`` until ``target_reached`` or the tick cap. A target is solved
-when it is reached within the tolerance (5 mm; for a pose also 2 deg) inside the cap; a
-fault (a link crossing another, a solver failure) or the cap is a miss. Reported per arm,
+``set_target``, then ``Controller.track`` (``step``'s ticks until the target is within
+tolerance, a fault, or the tick cap). A target is solved when it is within the tolerance
+(5 mm; for a pose also 2 deg) after at most the cap's ticks; a fault (a link crossing
+another, a solver failure) or the cap is a miss. Reported per arm,
 task and solver: success rate, median ticks and median wall time to converge (successes).
 
 WLN and FPS run on daqp with hard joint bounds at the K = 10 profile (``controller.gain``
@@ -131,7 +132,7 @@ def run_pink(config, robot, positions, quats, task: str, cap: int, gain: float) 
         target = pin.SE3(pin.Quaternion(quat[3], *quat[:3]).matrix(), np.array(p))
         tip.set_target(target)
         q, outcome, ticks = q0.copy(), "cap", 0
-        while ticks < cap:
+        while True:     # as Controller.track: the reached check first, then the cap, then a tick
             conf = pink.Configuration(model, data, q, copy_data=False)
             here = data.oMf[fid]
             error = float(np.linalg.norm(p - here.translation))
@@ -140,6 +141,8 @@ def run_pink(config, robot, positions, quats, task: str, cap: int, gain: float) 
                 error = max(error, angle * ratio)
             if error <= TOLERANCE_M:
                 outcome = "reached"
+                break
+            if ticks >= cap:
                 break
             try:
                 v = pink.solve_ik(conf, [tip], dt, solver="daqp", damping=damping, limits=limits,

@@ -215,10 +215,10 @@ class Controller:
     def track(self, q: np.ndarray, dt: float, max_ticks: int, deadline: float = math.inf, stall_ticks: int = 0,
               path: np.ndarray | None = None, waypoint: int = 0, path_speed: float = 0.05) -> "Track":
         """Tick (:meth:`step`'s ticks, bit for bit) from ``q`` toward the target until it is
-        within tolerance, a fault, at most ``max_ticks`` ticks, ``time.perf_counter()`` past
-        ``deadline``, or ``stall_ticks`` ticks (0: never) not 1 um closer than the closest
-        since the target was set; with a ``path`` whose row ``waypoint`` is the target
-        (:meth:`set_waypoint`), go on with each next row when it is reached, to the last.
+        within tolerance, a fault, at most ``max_ticks`` ticks, ``time.perf_counter()`` at or
+        past ``deadline``, or ``stall_ticks`` ticks of ``track`` (0: never) not 1 um closer
+        than the closest since the target was set; with a ``path`` whose row ``waypoint`` is
+        the target (:meth:`set_waypoint`), go on with each next row when it is reached.
         Returns a :class:`~fps_qp.tracking.Track` (where it stopped, why, and each tick's
         ``q_next``, measure and clearance); with the built-in pieces a tick is two compiled
         calls around Pinocchio's pass (:mod:`fps_qp.tracking`)."""
@@ -398,9 +398,12 @@ class Controller:
             error = self._error_at(here)
             fast.advance(here.q, np.zeros(self.robot.n), tick.dt, here.tip_jacobian(), error, True)
             if here.buffer is not None:   # the fused solve from the buffer, its outcome dropped
+                from .tracking import warm_up as warm_track
+
                 kept = self.method.last_constraints
                 try:
                     self._fused_step(here, error, tick.dt)
+                    warm_track(self, here, error, tick.dt)     # and Controller.track's
                 except (ArithmeticError, ValueError, NoSolutionFound):   # the first tick reports it
                     pass
                 self.method.last_constraints = kept

@@ -8,10 +8,11 @@ are checked once, before the first tick. With the built-in ones (those
 :meth:`~fps_qp.methods.base.Method.tracker` fuses its solve: WLN and FPS on daqp or in
 closed form) a tick is Pinocchio's pass and two compiled calls: the evaluation at the new
 configuration (:func:`~fps_qp.fast_tick.evaluation_kernel`), then the solve with the
-integration (:class:`~fps_qp.methods.fused.FusedTrack`). Only ``q_next`` and its recorded
-tip are new objects. Anything else (a piece of one's own, no numba, a tick the kernels
-cannot decide) goes through :meth:`Controller.step`. Either way a tick is
-:meth:`Controller.step`'s bit for bit (``tests/core/test_tracking.py``).
+integration (:class:`~fps_qp.methods.fused.FusedTrack`). No state, pairs, tick or step
+objects are built: only ``q_next``, its buffer, its error and its recorded tip. Anything
+else (a piece of one's own, no numba, a tick the kernels cannot decide) goes through
+:meth:`Controller.step`. Either way a tick is :meth:`Controller.step`'s bit for bit
+(``tests/core/test_tracking.py``).
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ def track(controller, q: np.ndarray, dt: float, max_ticks: int, deadline: float 
         while True:
             distance = ticker.distance
             if distance <= tolerance:
-                controller._arrived(distance)
+                ticker.arrive()       # the method is told the first time
                 out.reached_at.append(len(qs))
                 if path is None or out.waypoint == last:
                     out.waypoint += path is not None
@@ -129,7 +130,7 @@ def track(controller, q: np.ndarray, dt: float, max_ticks: int, deadline: float 
                 break
     finally:
         ticker.finish()
-    out.q, out.distance = ticker.q, distance
+    out.q, out.distance = ticker.q, ticker.distance
     return out
 
 
@@ -143,6 +144,9 @@ class _Steps:
     @property
     def distance(self) -> float:
         return self.controller.distance(self.q)
+
+    def arrive(self) -> None:
+        self.controller.target_reached(self.q)
 
     def tick(self, out: Track) -> tuple[str, str] | None:
         step = self.controller.step(self.q, self.dt)
@@ -170,8 +174,10 @@ class _Fused:
     @classmethod
     def of(cls, controller, q: np.ndarray, dt: float) -> "_Fused | None":
         """The fused ticker from ``q``, or None when a piece is not a built-in one."""
-        if type(controller).step is not _STEP or "step" in controller.__dict__:
-            return None     # a step of one's own: each tick is that
+        kind = type(controller)
+        if kind.step is not _STEP or kind.distance is not _DISTANCE or kind.target_reached is not _REACHED or \
+                not controller.__dict__.keys().isdisjoint(("step", "distance", "target_reached")):
+            return None     # a tick or a reached check of one's own: each tick is that
         fast = controller._fast_tick()
         space, task = controller.space, controller.target_task
         if not (fast.evaluates and fast.reads_tip_error(controller)) or type(space).measure is not _MEASURE \
@@ -186,6 +192,9 @@ class _Fused:
                 or target.shape != (rows,):
             return None     # what numpy would broadcast, or refuse: the step decides
         robot = controller.robot
+        obstacles, radii, _ = fast._scene_arrays()    # new arrays when the scene or the radii are
+        if here._obstacles != obstacles.shape[0]:
+            return None     # ``here`` was evaluated before the scene changed: the step reads it as it is
         link = pair_index(robot.n, here._obstacles)[0]
         tracker = controller.method.tracker(robot.n, controller.tasks, controller.limits, task, dt, link,
                                             robot._support)
@@ -193,7 +202,7 @@ class _Fused:
             return None
         kept = controller._tracking
         if kept is None or kept.fast is not fast or kept.tracker is not tracker or kept.method is not controller.method \
-                or kept.size != fast._scene_arrays()[2] or kept.views is not robot._views:
+                or kept.obstacles is not obstacles or kept.radii is not radii or kept.views is not robot._views:
             kept = controller._tracking = cls(controller, fast, tracker)
         kept.restart(here)
         return kept
@@ -216,6 +225,9 @@ class _Fused:
         self.q, self.buffer, self._here, self._hit = here.q, here.buffer, here, None
         self.error = self.controller._error_at(here)
         self.distance = self.controller._distance_of(self.error)
+
+    def arrive(self) -> None:
+        self.controller._arrived(self.distance)
 
     def retarget(self) -> None:
         """A new target (a path's next row) at the same configuration: its error there."""
@@ -284,7 +296,8 @@ class _Fused:
         """The :class:`Evaluation` at ``self.q``, as the controller would hold it (and now does)."""
         if self._here is None:
             clearance, i, j = self._hit
-            here = Evaluation(None, None, self.q, self.fast, self.buffer, self.obstacles.shape[0])
+            # Its own q, as Controller._evaluated gives it: the caller gets self.q in Track.q.
+            here = Evaluation(None, None, self.q.copy(), self.fast, self.buffer, self.obstacles.shape[0])
             here._min_clearance = clearance
             here._self_hit = ((int(i), int(j)) if i >= 0 else (-1, -1)) if self.check else None
             here._finite_q = True
@@ -299,4 +312,16 @@ class _Fused:
         self._evaluation()
 
 
-_STEP = Controller.step
+_STEP, _DISTANCE, _REACHED = Controller.step, Controller.distance, Controller.target_reached
+
+
+def warm_up(controller, here: Evaluation, error: np.ndarray, dt: float) -> None:
+    """Compile or load the fused track's kernel (:meth:`Controller.warm_up
+    <fps_qp.controller.Controller.warm_up>`): one step from ``here``, its outcome dropped."""
+    robot = controller.robot
+    link = pair_index(robot.n, here._obstacles)[0]
+    tracker = controller.method.tracker(robot.n, controller.tasks, controller.limits, controller.target_task, dt,
+                                        link, robot._support)
+    if tracker is not None:
+        tracker.step(here.q, error, here.buffer)
+        tracker.restart()     # nothing of that step is handed over

@@ -12,6 +12,8 @@ tick.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -211,6 +213,7 @@ def test_a_path_is_followed_row_by_row(tick_by_tick: bool) -> None:
     controller.set_waypoint(path, 1)
     out = controller.track(controller.q0, 0.01, 5000, path=path, waypoint=1)
     by_hand, _ = _straight_line_controller()
+    _tick_by_tick(by_hand)
     q, reached_at, qs = by_hand.q0, [], []
     for wp in range(1, len(path)):
         by_hand.set_waypoint(path, wp)
@@ -256,3 +259,149 @@ def test_a_before_solve_of_ones_own_is_called_every_tick() -> None:
     out = controller.track(controller.q0, 0.01, 12)
     assert calls == list(range(12)) and out.ticks == 12
     assert controller._tracking is None
+
+
+def _compare_after(change, ticks: int = 60, experiment: str = "case_study_2", overrides=(), target=None):
+    """``change(controller)`` between two ``track`` calls, fused and tick by tick: what the
+    second call gives."""
+    def one(tick_by_tick: bool):
+        config = fps_qp.load_config(EXPERIMENTS / f"{experiment}.yaml", list(overrides))
+        controller = fps_qp.Controller.from_config(config)
+        if tick_by_tick:
+            _tick_by_tick(controller)
+        if target is not None:
+            controller.set_target(target)
+        first = controller.track(controller.q0, 0.01, 5)
+        change(controller)
+        out = controller.track(first.q, 0.01, ticks)
+        return (out.stop, out.fault, [bits(q) for q in out.qs], [bits(m) for m in out.measures], out.clearances,
+                out.distance, _state(controller))
+
+    fused, stepped = one(False), one(True)
+    assert fused == stepped
+    return fused
+
+
+def _obstacles_moved(controller) -> None:
+    import dataclasses
+
+    pairs = controller.obstacle_pairs
+    scene = pairs.scene
+    moved = tuple(dataclasses.replace(o, center=np.asarray(o.center) + np.array([0.0, -0.02, 0.0][:len(o.center)]))
+                  for o in scene.obstacles)
+    pairs.scene = dataclasses.replace(scene, obstacles=moved)
+
+
+def _radii_replaced(controller) -> None:
+    controller.obstacle_pairs.radii = np.full(controller.robot.n, 0.03)
+
+
+def _obstacle_added(controller) -> None:
+    import dataclasses
+
+    pairs = controller.obstacle_pairs
+    scene = pairs.scene
+    pairs.scene = dataclasses.replace(scene, obstacles=scene.obstacles + (scene.obstacles[0],))
+
+
+def _obstacle_removed(controller) -> None:
+    import dataclasses
+
+    pairs = controller.obstacle_pairs
+    pairs.scene = dataclasses.replace(pairs.scene, obstacles=pairs.scene.obstacles[1:])
+
+
+@pytest.mark.parametrize("change", [_obstacles_moved, _radii_replaced, _obstacle_added, _obstacle_removed],
+                         ids=["obstacles moved", "radii replaced", "an obstacle added", "an obstacle removed"])
+def test_a_scene_changed_between_two_tracks_is_what_the_next_reads(change) -> None:
+    """Found by the review: the kept fused ticks read the scene's and the radii's arrays of
+    the call they were built in, and the evaluation at the start ``q`` (made before the
+    change) laid its buffer out for the old obstacle count."""
+    _compare_after(change)
+
+
+def test_track_q_is_the_callers() -> None:
+    """Found by the review: the evaluation the controller keeps at ``Track.q`` has its own
+    copy, as ``step``'s has; writing to ``Track.q`` changes no later tick."""
+    def one(tick_by_tick: bool):
+        controller, _ = _straight_line_controller()
+        if tick_by_tick:
+            _tick_by_tick(controller)
+        controller.set_target([0.05, 0.25])
+        out = controller.track(controller.q0, 0.01, 30)
+        q = out.q.copy()
+        out.q[:] = 0.0
+        step = controller.step(q, 0.01)
+        return bits(step.q_next), bits(step.qdot)
+
+    assert one(False) == one(True)
+
+
+def test_hooks_of_ones_own_are_called_and_read() -> None:
+    """Found by the review: ``on_reached`` (or ``on_new_target``) of one's own may change the
+    weights while a path is followed; such a method declares nothing, so its ticks are
+    ``step``'s, and its changes are read."""
+    class Faster(WeightedLeastNorm):
+        def on_reached(self, tick_index, target_index):
+            self.primary.weight *= 1.3
+
+    assert not Faster.hooks_change_only_weights
+    path = np.array([[0.30, 0.05], [0.25, 0.12], [0.18, 0.18], [0.12, 0.22]])
+
+    def one(tick_by_tick: bool):
+        controller, _ = _straight_line_controller()
+        controller.method = Faster(controller.method.profile)
+        controller.method.primary = controller.target_task
+        if tick_by_tick:
+            _tick_by_tick(controller)
+        controller.set_waypoint(path, 0)
+        out = controller.track(controller.q0, 0.01, 3000, path=path)
+        return out.stop, [bits(q) for q in out.qs], controller.target_task.weight
+
+    fused, stepped = one(False), one(True)
+    assert fused == stepped and fused[0] == "reached"
+    assert fused[2] == pytest.approx(1e5 * 1.3 ** 4)      # each of the four rows reached
+
+
+@needs_numba
+def test_a_fused_step_of_ones_own_is_called() -> None:
+    """Found by the review: a WLN subclass with its own ``fused_step`` has no fused track."""
+    class Mine(WeightedLeastNorm):
+        def fused_step(self, *args):
+            calls.append(1)
+            return super().fused_step(*args)
+
+    calls = []
+    controller, _ = _straight_line_controller()
+    controller.method = Mine(controller.method.profile)
+    controller.set_target([0.05, 0.25])
+    out = controller.track(controller.q0, 0.01, 9)
+    assert out.ticks == 9 and len(calls) == 9 and controller._tracking is None
+
+
+@needs_numba
+def test_warm_up_loads_the_tracks_kernel_and_runs_once_per_pieces() -> None:
+    """``warm_up`` compiles or loads the fused track's kernel too (found by the review), and
+    runs again only when a piece or ``dt`` is not the one it warmed."""
+    from fps_qp.methods import fused as fused_module
+
+    controller, _ = _straight_line_controller()
+    calls = []
+    real = controller.method.warm_up
+    controller.method.warm_up = lambda *args: calls.append(1) or real(*args)
+    controller.warm_up(controller.q0, 0.01)
+    assert fused_module.fused_qp_advance_kernel.signatures
+    # In a fresh interpreter (this one may have run the kernel already): loaded by warm_up.
+    script = ("import fps_qp\nfrom fps_qp.methods import fused\n"
+              f"c = fps_qp.Controller.from_config(fps_qp.load_config({str(EXPERIMENTS / 'case_study_2.yaml')!r}))\n"
+              "c.warm_up(c.q0, 0.01)\nprint(len(fused.fused_qp_advance_kernel.signatures))")
+    fresh = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert fresh.stdout.strip() == "1", fresh.stderr[-2000:]
+    controller.warm_up(controller.q0, 0.01)
+    controller.reset()
+    controller.warm_up(controller.q0, 0.01)
+    assert len(calls) == 1
+    controller.warm_up(controller.q0, 0.02)
+    controller.tasks = list(controller.tasks)[:-1]
+    controller.warm_up(controller.q0, 0.02)
+    assert len(calls) == 3

@@ -13,7 +13,10 @@ if TYPE_CHECKING:
     from ..scheduling import WeightChange
     from ..tasks.base import Task, Tick
 
-__all__ = ["Method"]
+__all__ = ["HOOKS", "Method"]
+
+#: The methods the controller calls around its solves.
+HOOKS = ("before_solve", "on_reached", "on_new_target")
 
 
 class Method:
@@ -48,17 +51,18 @@ class Method:
     closed_form_only = False
     config_sections: tuple[str, ...] = ()
     reads_feedforward = True
-    #: Whether :meth:`before_solve` changes nothing but the tasks' ``weight`` (FPS's
-    #: scheduler does that): a run of ticks (:meth:`Controller.track
-    #: <fps_qp.controller.Controller.track>`) then checks the other pieces once, before its
-    #: first tick. False for a subclass with its own ``before_solve`` unless it says so.
+    #: Whether the hooks (:meth:`before_solve`, :meth:`on_reached`, :meth:`on_new_target`)
+    #: change nothing but the tasks' ``weight`` (FPS's scheduler does that): a run of ticks
+    #: (:meth:`Controller.track <fps_qp.controller.Controller.track>`) then checks the other
+    #: pieces once, before its first tick. False for a subclass with a hook of its own unless
+    #: it says so.
     hooks_change_only_weights = True
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
         if "reads_feedforward" not in cls.__dict__ and ("step" in cls.__dict__ or "primary_velocity" in cls.__dict__):
             cls.reads_feedforward = True      # a step (or GGPM's primary velocity) of its own may read it
-        if "before_solve" in cls.__dict__ and "hooks_change_only_weights" not in cls.__dict__:
+        if not cls.__dict__.keys().isdisjoint(HOOKS) and "hooks_change_only_weights" not in cls.__dict__:
             cls.hooks_change_only_weights = False   # it may change anything: each tick checks again
 
     @classmethod

@@ -5,6 +5,7 @@ from __future__ import annotations
 from ..errors import ConfigError
 from ..scheduling import FpsScheduler, WeightChange
 from ..tasks.base import Task
+from .base import HOOKS
 from .registry import register_method
 from .solvers import CLOSED_FORM, SolverProfile, load_profile
 from .wln import WeightedLeastNorm
@@ -43,7 +44,8 @@ class FlexiblePrioritySolution(WeightedLeastNorm):
     @property
     def hooks_change_only_weights(self) -> bool:
         """Alg. 5's scheduler changes nothing but the chosen tasks' weights (one of one's own may)."""
-        return type(self.scheduler) is FpsScheduler and type(self).before_solve is FlexiblePrioritySolution.before_solve
+        cls = type(self)
+        return type(self.scheduler) is FpsScheduler and all(getattr(cls, hook) is _OWN_HOOKS[hook] for hook in HOOKS)
 
     def before_solve(self, tick_index: int, target_index: int) -> None:
         self.scheduler.on_iteration(tick_index, target_index)
@@ -61,3 +63,6 @@ class FlexiblePrioritySolution(WeightedLeastNorm):
     @property
     def weight_changes(self) -> list[WeightChange]:
         return self.scheduler.history
+
+
+_OWN_HOOKS = {hook: getattr(FlexiblePrioritySolution, hook) for hook in HOOKS}   # as defined here

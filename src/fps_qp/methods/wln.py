@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import NoSolutionFound
 from ..limits.base import Limit, QpConstraints, gather_constraints, project_onto_box
 from ..tasks.base import Task, Tick, assemble_objective
-from .base import Method
+from .base import HOOKS, Method
 from .closed_form import solve_closed_form
 from .registry import register_method
 from .solvers import CLOSED_FORM, SolverProfile, load_profile, solve_qp
@@ -132,8 +132,10 @@ class WeightedLeastNorm(Method):
                 link: np.ndarray, support: np.ndarray):
         """A :class:`~fps_qp.methods.fused.FusedTrack` of :meth:`fused_step`'s solve
         (:meth:`Method.tracker`), when that applies and the hooks change only weights."""
-        if not self.hooks_change_only_weights or "before_solve" in self.__dict__:
-            return None
+        cls = type(self)
+        if not self.hooks_change_only_weights or not self.__dict__.keys().isdisjoint(_OWN) or \
+                cls.fused_step is not _OWN_FUSED_STEP or cls._fused_result is not _OWN_RESULT:
+            return None     # a hook, or a fused step of one's own
         fused = self._own_fused(n, tasks, limits, task)
         if fused is None:
             return None
@@ -143,8 +145,9 @@ class WeightedLeastNorm(Method):
             return kept
         from .fused import FusedTrack
 
+        reweigh = any(getattr(cls, hook) is not getattr(Method, hook) for hook in HOOKS)   # FPS's do
         self._track = FusedTrack(fused, dt, link, support, None if self.profile is None else self._keep_constraints,
-                                 reweigh=type(self).before_solve is not Method.before_solve)
+                                 reweigh=reweigh)
         return self._track
 
     def _keep_constraints(self, constraints) -> None:
@@ -175,6 +178,9 @@ class WeightedLeastNorm(Method):
 
 _NO_CONSTRAINTS = QpConstraints(None, None, None, None, [], [])   # what gather_constraints([]) gives
 _OWN_STEP = WeightedLeastNorm.step   # as this module defined it (a test may swap it on the class)
+_OWN_FUSED_STEP, _OWN_RESULT = WeightedLeastNorm.fused_step, WeightedLeastNorm._fused_result
+#: What set on an instance stands in for the fused track's pieces.
+_OWN = HOOKS + ("step", "fused_step", "_fused_result")
 
 
 def _same(kept: tuple, given: Sequence) -> bool:
