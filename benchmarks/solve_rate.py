@@ -102,7 +102,7 @@ def run_fps_qp(config, positions, quats, task: str, cap: int) -> list[dict]:
         ctrl.reset()
         t0 = pc()
         ctrl.set_target(p, quat if task == "pose" else None)
-        track = ctrl.track(q0, dt, cap)      # Controller.step's ticks until reached, a fault or the cap
+        track = ctrl.track(q0, dt, cap, measures=False)   # step's ticks until reached, a fault or the cap
         outcome = {"reached": "reached", "ticks": "cap"}.get(track.stop) or track.fault[0]
         out.append({"outcome": outcome, "ticks": track.ticks, "seconds": pc() - t0})
     return out

@@ -212,19 +212,21 @@ class Controller:
 
         set_waypoint(self, path, waypoint, path_speed, self.reads_feedforward)
 
-    def track(self, q: np.ndarray, dt: float, max_ticks: int, deadline: float = math.inf, stall_ticks: int = 0,
-              path: np.ndarray | None = None, waypoint: int = 0, path_speed: float = 0.05) -> "Track":
+    def track(self, q: np.ndarray, dt: float, max_ticks: int, *, deadline: float = math.inf, stall_ticks: int = 0,
+              path: np.ndarray | None = None, waypoint: int = 0, path_speed: float = 0.05,
+              measures: bool = True) -> "Track":
         """Tick (:meth:`step`'s ticks, bit for bit) from ``q`` toward the target until it is
         within tolerance, a fault, at most ``max_ticks`` ticks, ``time.perf_counter()`` at or
         past ``deadline``, or ``stall_ticks`` ticks of ``track`` (0: never) not 1 um closer
         than the closest since the target was set; with a ``path`` whose row ``waypoint`` is
         the target (:meth:`set_waypoint`), go on with each next row when it is reached.
         Returns a :class:`~fps_qp.tracking.Track` (where it stopped, why, and each tick's
-        ``q_next``, measure and clearance); with the built-in pieces a tick is two compiled
-        calls around Pinocchio's pass (:mod:`fps_qp.tracking`)."""
+        ``q_next``, clearance and, when ``measures``, the measure ``trajectory.csv`` records);
+        with the built-in pieces a tick is two compiled calls around Pinocchio's pass
+        (:mod:`fps_qp.tracking`)."""
         from .tracking import track
 
-        return track(self, q, dt, max_ticks, deadline, stall_ticks, path, waypoint, path_speed)
+        return track(self, q, dt, max_ticks, deadline, stall_ticks, path, waypoint, path_speed, measures)
 
     def _solved_step(self, here: Evaluation, error: np.ndarray, distance: float, reached: bool, dt: float,
                      fast: FastTick) -> Step:

@@ -123,8 +123,9 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
     while True:
         # Tick along the path until its end, or a fault, a budget or a report is due.
         deadline = start + wall_budget if progress is None else min(start + wall_budget, next_report)
-        track = controller.track(q, dt, settings.max_iterations - controller.ticks, deadline,
-                                 settings.stall_iterations, path, wp, settings.path_speed)
+        track = controller.track(q, dt, settings.max_iterations - controller.ticks, deadline=deadline,
+                                 stall_ticks=settings.stall_iterations, path=path, waypoint=wp,
+                                 path_speed=settings.path_speed)
         record.extend(track, wp)
         done = 0
         for at in track.reached_at:

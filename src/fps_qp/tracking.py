@@ -26,6 +26,7 @@ import numpy as np
 from .fast_tick import evaluation_kernel
 from .geometry import SELF_CONTACT_DISTANCE, pair_index
 from .controller import Controller
+from .methods.base import Method
 from .step import _MEASURE, Evaluation
 
 __all__ = ["STOPS", "Track", "track"]
@@ -51,7 +52,8 @@ class Track:
             length once the last is reached).
         reached_at: How many of the ticks came before each target was reached, in order.
         qs: Each tick's ``q_next``.
-        measures: The space's measure at each ``q_next`` (what ``trajectory.csv`` records).
+        measures: The space's measure at each ``q_next`` (what ``trajectory.csv`` records);
+            None when ``track`` was asked to leave them out.
         clearances: The smallest link-obstacle clearance at each ``q_next`` [m] (None without
             obstacles).
     """
@@ -63,7 +65,7 @@ class Track:
     waypoint: int = 0
     reached_at: list[int] = field(default_factory=list)
     qs: list[np.ndarray] = field(default_factory=list)
-    measures: list[np.ndarray] = field(default_factory=list)
+    measures: list[np.ndarray] | None = field(default_factory=list)
     clearances: list[float | None] = field(default_factory=list)
 
     @property
@@ -86,7 +88,7 @@ def set_waypoint(controller, path: np.ndarray, waypoint: int, path_speed: float,
 
 
 def track(controller, q: np.ndarray, dt: float, max_ticks: int, deadline: float = math.inf, stall_ticks: int = 0,
-          path: np.ndarray | None = None, waypoint: int = 0, path_speed: float = 0.05) -> Track:
+          path: np.ndarray | None = None, waypoint: int = 0, path_speed: float = 0.05, measures: bool = True) -> Track:
     """:meth:`Controller.track <fps_qp.controller.Controller.track>` (see there)."""
     q = controller._checked_q(q)
     dt = controller._checked_dt(dt)
@@ -98,7 +100,10 @@ def track(controller, q: np.ndarray, dt: float, max_ticks: int, deadline: float 
     tolerance = controller.tolerance
     closest = controller._closest     # [closest distance to this target, ticks on it then, ticks on it]
     out = Track(q, waypoint=waypoint)
+    if not measures:
+        out.measures = None     # the ticks leave them out (a pose's costs a quaternion each)
     qs = out.qs
+    clock = time.perf_counter if deadline != math.inf else None
     try:
         while True:
             distance = ticker.distance
@@ -121,7 +126,7 @@ def track(controller, q: np.ndarray, dt: float, max_ticks: int, deadline: float 
             if len(qs) >= max_ticks:
                 out.stop = "ticks"
                 break
-            if deadline != math.inf and time.perf_counter() >= deadline:
+            if clock is not None and clock() >= deadline:
                 out.stop = "deadline"
                 break
             fault = ticker.tick(out)
@@ -153,7 +158,8 @@ class _Steps:
         if step.moved:
             self.controller._closest[2] += 1
             out.qs.append(step.q_next)
-            out.measures.append(step.next_measure(self.space))
+            if out.measures is not None:
+                out.measures.append(step.next_measure(self.space))
             out.clearances.append(step.min_clearance_m)
             self.q = step.q_next
         return step.fault
@@ -202,7 +208,8 @@ class _Fused:
             return None
         kept = controller._tracking
         if kept is None or kept.fast is not fast or kept.tracker is not tracker or kept.method is not controller.method \
-                or kept.obstacles is not obstacles or kept.radii is not radii or kept.views is not robot._views:
+                or kept.obstacles is not obstacles or kept.radii is not radii or kept.views is not robot._views \
+                or kept.space_methods != _space_methods(space):
             kept = controller._tracking = cls(controller, fast, tracker)
         kept.restart(here)
         return kept
@@ -212,6 +219,7 @@ class _Fused:
         self.method, self.space, self.task = controller.method, controller.space, controller.target_task
         self.obstacles, self.radii, self.size = fast._scene_arrays()
         self.views = controller.robot._views     # Pinocchio's arrays the kernel reads
+        self.space_methods = _space_methods(self.space)     # those the ticks call, as they are now
         self.tick = self._ticks()
 
     def restart(self, here: Evaluation) -> None:
@@ -240,17 +248,18 @@ class _Fused:
         its fault or None. The pieces are bound once (they are the same for every tick)."""
         controller, task, method = self.controller, self.task, self.method
         before, tracker = method.before_solve, self.tracker
+        told = type(method).before_solve is not _NO_HOOK     # the base's does nothing: not called
         robot = controller.robot
         pinocchio_pass, (J, tip_in, rotation_in, _), (skew, offset, parallel) = \
             robot._pinocchio_pass, robot._views, robot._kernel_axis
         starts, ends = robot.solid_link_ends
         obstacles, radii, size, pairs = self.obstacles, self.radii, self.size, self.obstacles.shape[0] > 0
-        tip_error, distance_of, measure_tip = self.space.tip_error, self.space.distance, self.space.measure_tip
+        tip_error, distance_of, measure_tip = self.space_methods
         at = self.fast._tip_at
         closest, empty = controller._closest, np.empty
 
         def tick(out: Track) -> tuple[str, str] | None:
-            if not controller._reached:
+            if told and not controller._reached:
                 before(controller.ticks, controller.targets_reached)
             q_next = tracker.step(self.q, self.error, self.buffer)     # rebound at each restart
             if q_next is None:
@@ -268,7 +277,8 @@ class _Fused:
             self.distance = distance_of(error, self.tolerance)
             closest[2] += 1
             out.qs.append(q_next)
-            out.measures.append(measure_tip(tip))
+            if out.measures is not None:
+                out.measures.append(measure_tip(tip))
             out.clearances.append(clearance)
             if (pairs and not clearance >= 0) or (check and i >= 0):
                 fault = controller._faults_at(self._evaluation())     # the general check words it
@@ -287,7 +297,8 @@ class _Fused:
         if step.moved:
             controller._closest[2] += 1
             out.qs.append(step.q_next)
-            out.measures.append(step.next_measure(self.space))
+            if out.measures is not None:
+                out.measures.append(step.next_measure(self.space))
             out.clearances.append(step.min_clearance_m)
             self._moved_to(controller._last[1])     # the evaluation at q_next
         return step.fault
@@ -313,6 +324,13 @@ class _Fused:
 
 
 _STEP, _DISTANCE, _REACHED = Controller.step, Controller.distance, Controller.target_reached
+_NO_HOOK = Method.before_solve
+
+
+def _space_methods(space) -> tuple:
+    """The task space's methods a fused tick calls, bound (equal while neither the class's
+    nor the instance's are replaced)."""
+    return space.tip_error, space.distance, space.measure_tip
 
 
 def warm_up(controller, here: Evaluation, error: np.ndarray, dt: float) -> None:

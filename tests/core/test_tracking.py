@@ -405,3 +405,34 @@ def test_warm_up_loads_the_tracks_kernel_and_runs_once_per_pieces() -> None:
     controller.tasks = list(controller.tasks)[:-1]
     controller.warm_up(controller.q0, 0.02)
     assert len(calls) == 3
+
+
+def test_a_space_method_swapped_between_two_tracks_is_called(monkeypatch) -> None:
+    """The kept fused ticks call the task space's ``tip_error``, ``distance`` and
+    ``measure_tip`` as the class has them at each call (a test may swap one between two)."""
+    from fps_qp.task_space import TaskSpace
+
+    real = TaskSpace.distance
+    out = _compare_after(lambda controller: monkeypatch.setattr(TaskSpace, "distance",
+                                                                lambda self, error, tolerance: 2.0 * real(self, error, tolerance)),
+                         ticks=400, overrides=["scene.obstacles=[]"], target=[0.05, 0.25])
+    assert out[0] == "reached"
+
+
+@pytest.mark.parametrize("experiment, target", [("case_study_2", [0.05, 0.25]), ("panda_spheres", None)])
+def test_a_track_without_measures_ticks_the_same(experiment: str, target) -> None:
+    """``measures=False`` leaves the recorded tips out (a pose's costs a quaternion a tick)
+    and nothing else: the same ticks and stop."""
+    def one(measures: bool, overrides=()):
+        config = fps_qp.load_config(EXPERIMENTS / f"{experiment}.yaml", list(overrides))
+        controller = fps_qp.Controller.from_config(config)
+        if target is not None:
+            controller.set_target(target)
+        out = controller.track(controller.q0, 0.01, 40, measures=measures)
+        return out, [bits(q) for q in out.qs], out.stop
+
+    for overrides in ([], ["controller.task=pose"] if experiment == "panda_spheres" else []):
+        with_, a, stop_a = one(True, overrides)
+        without, b, stop_b = one(False, overrides)
+        assert a == b and stop_a == stop_b and len(a) > 10
+        assert without.measures is None and len(with_.measures) == len(a)
