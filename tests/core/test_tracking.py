@@ -26,6 +26,7 @@ from fps_qp.methods.wln import WeightedLeastNorm
 from fps_qp.runner import loop_settings
 
 from ..conftest import EXPERIMENTS, REPO
+from .test_fast_tick import RUNS as FAST_TICK_RUNS
 
 needs_numba = pytest.mark.skipif(not COMPILED, reason="numba not installed (or FPS_QP_NUMBA=0): no fused ticks")
 
@@ -63,19 +64,10 @@ def _outcome(result, controller) -> tuple:
             list(result.iterations_per_waypoint), result.waypoints_reached, result.final_error_m, _state(controller))
 
 
-RUNS = {
-    "case_study_2": ("case_study_2", {}),
-    "case_study_1": ("case_study_1", {}),
-    "case_study_1 wln": ("case_study_1", {"controller.method": "wln"}),
-    "case_study_2 paper profile": ("case_study_2", {"controller.gain": 10.0}),
-    "panda_spheres": ("panda_spheres", {}),
-    "panda dampers": ("panda_spheres", {"controller.obstacle_dampers": True, "controller.damper_influence": 0.12}),
-    "ur5_shelf": ("ur5_shelf", {}),
-    "panda into a sphere": ("panda_spheres", {"planner.algorithm": "none", "weights.obstacle": 0.0}),
-    "5 links through an obstacle": ("case_study_2", {"planner.algorithm": "none", "weights.obstacle": 0.0}),
-    "5 links closed form": ("case_study_2", {"controller.solver": "closed-form", "controller.hard_joint_limits": False}),
-    "5 links no self-collision check": ("case_study_2", {"controller.self_collision": False}),
-}
+RUNS = {**FAST_TICK_RUNS,     # the whole runs the fast tick is held to, and three more
+        "case_study_1": ("case_study_1", {}),
+        "case_study_2 paper profile": ("case_study_2", {"controller.gain": 10.0}),
+        "5 links no self-collision check": ("case_study_2", {"controller.self_collision": False})}
 
 
 def _run(config, tick_by_tick: bool):
