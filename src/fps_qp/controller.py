@@ -387,7 +387,7 @@ class Controller:
         pieces and ``dt``)."""
         pieces = (float(dt), self.self_collision, self.robot, self.method, self.obstacle_pairs, self.scene.obstacles,
                   *self.tasks, *self.limits)
-        warmed, self._warmed = self._warmed, pieces
+        warmed = self._warmed
         if warmed and warmed[:2] == pieces[:2] and len(warmed) == len(pieces) and \
                 all(map(operator.is_, warmed[2:], pieces[2:])):
             return
@@ -410,6 +410,7 @@ class Controller:
                     pass
                 self.method.last_constraints = kept
         self.fault_at(q)
+        self._warmed = pieces     # once it went through
 
     # -- internals ---------------------------------------------------------------------
     def _set_default_target(self) -> None:

@@ -139,12 +139,20 @@ def track(controller, q: np.ndarray, dt: float, max_ticks: int, deadline: float 
     return out
 
 
+def _add_step(controller, out: Track, step) -> None:
+    """A :class:`~fps_qp.step.Step` that moved, into ``out`` (and the ticks on the target)."""
+    controller._closest[2] += 1
+    out.qs.append(step.q_next)
+    if out.measures is not None:
+        out.measures.append(step.next_measure(controller.space))
+    out.clearances.append(step.min_clearance_m)
+
+
 class _Steps:
     """A tick is :meth:`Controller.step` (any pieces)."""
 
     def __init__(self, controller, q: np.ndarray, dt: float) -> None:
         self.controller, self.q, self.dt = controller, q, dt
-        self.space = controller.space
 
     @property
     def distance(self) -> float:
@@ -156,11 +164,7 @@ class _Steps:
     def tick(self, out: Track) -> tuple[str, str] | None:
         step = self.controller.step(self.q, self.dt)
         if step.moved:
-            self.controller._closest[2] += 1
-            out.qs.append(step.q_next)
-            if out.measures is not None:
-                out.measures.append(step.next_measure(self.space))
-            out.clearances.append(step.min_clearance_m)
+            _add_step(self.controller, out, step)
             self.q = step.q_next
         return step.fault
 
@@ -295,11 +299,7 @@ class _Fused:
         step = controller._solved_step(self._evaluation(), self.error, self.distance, False, self.tracker.dt,
                                        self.fast)
         if step.moved:
-            controller._closest[2] += 1
-            out.qs.append(step.q_next)
-            if out.measures is not None:
-                out.measures.append(step.next_measure(self.space))
-            out.clearances.append(step.min_clearance_m)
+            _add_step(controller, out, step)
             self._moved_to(controller._last[1])     # the evaluation at q_next
         return step.fault
 
