@@ -8,7 +8,7 @@ are checked once, before the first tick. With the built-in ones (those
 :meth:`~fps_qp.methods.base.Method.tracker` fuses its solve: WLN and FPS on daqp or in
 closed form) a tick is Pinocchio's pass and two compiled calls: the evaluation at the new
 configuration (:func:`~fps_qp.fast_tick.evaluation_kernel`), then the solve with the
-integration (:class:`~fps_qp.methods.fused.FusedTrack`). No state, pairs, tick or step
+integration (:class:`~fps_qp.methods.fused_track.FusedTrack`). No state, pairs, tick or step
 objects are built: only ``q_next``, its buffer, its error and its recorded tip. Anything
 else (a piece of one's own, no numba, a tick the kernels cannot decide) goes through
 :meth:`Controller.step`. Either way a tick is :meth:`Controller.step`'s bit for bit

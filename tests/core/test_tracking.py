@@ -375,7 +375,7 @@ def test_a_fused_step_of_ones_own_is_called() -> None:
 def test_warm_up_loads_the_tracks_kernel_and_runs_once_per_pieces() -> None:
     """``warm_up`` compiles or loads the fused track's kernel too (found by the review), and
     runs again only when a piece or ``dt`` is not the one it warmed."""
-    from fps_qp.methods import fused as fused_module
+    from fps_qp.methods import fused_track as fused_module
 
     controller, _ = _straight_line_controller()
     calls = []
@@ -384,7 +384,7 @@ def test_warm_up_loads_the_tracks_kernel_and_runs_once_per_pieces() -> None:
     controller.warm_up(controller.q0, 0.01)
     assert fused_module.fused_qp_advance_kernel.signatures
     # In a fresh interpreter (this one may have run the kernel already): loaded by warm_up.
-    script = ("import fps_qp\nfrom fps_qp.methods import fused\n"
+    script = ("import fps_qp\nfrom fps_qp.methods import fused_track as fused\n"
               f"c = fps_qp.Controller.from_config(fps_qp.load_config({str(EXPERIMENTS / 'case_study_2.yaml')!r}))\n"
               "c.warm_up(c.q0, 0.01)\nprint(len(fused.fused_qp_advance_kernel.signatures))")
     fresh = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)

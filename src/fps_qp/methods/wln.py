@@ -130,7 +130,7 @@ class WeightedLeastNorm(Method):
 
     def tracker(self, n: int, tasks: Sequence[Task], limits: Sequence[Limit], task: Task, dt: float,
                 link: np.ndarray, support: np.ndarray):
-        """A :class:`~fps_qp.methods.fused.FusedTrack` of :meth:`fused_step`'s solve
+        """A :class:`~fps_qp.methods.fused_track.FusedTrack` of :meth:`fused_step`'s solve
         (:meth:`Method.tracker`), when that applies and the hooks change only weights."""
         cls = type(self)
         if not self.hooks_change_only_weights or not self.__dict__.keys().isdisjoint(_OWN) or \
@@ -143,7 +143,7 @@ class WeightedLeastNorm(Method):
         if kept is not None and kept.fits(fused, dt, link, support):
             kept.restart()
             return kept
-        from .fused import FusedTrack
+        from .fused_track import FusedTrack
 
         reweigh = any(getattr(cls, hook) is not getattr(Method, hook) for hook in HOOKS)   # FPS's do
         self._track = FusedTrack(fused, dt, link, support, None if self.profile is None else self._keep_constraints,
