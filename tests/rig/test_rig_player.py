@@ -259,7 +259,7 @@ def test_dry_run_equals_what_the_rig_receives(run_dir: Path, fast_rig: RigConfig
     _, rows = read_log(run_dir)
     assert all(r["meas_q1"] == "" for r in rows)  # nothing is read back in a dry run
     real = play(run_dir, fast_rig, port=virtual_rig.device_path, plot=False)
-    assert virtual_rig.drain()
+    assert virtual_rig.drain(packets=len(lines))     # all of them handed over, on a loaded machine too
     assert real.completed
     assert [from_hex(line) for line in lines] == virtual_rig.received
     assert real.frames_planned == dry.frames_planned

@@ -192,3 +192,16 @@ def test_stream_of_replies_parses(virtual_rig: VirtualRig) -> None:
             data += port.read(30 - len(data))
     frames = StreamParser().feed(data)
     assert [parse_status(f.raw).servo_id for f in frames] == [1, 2, 3, 4, 5]
+
+
+def test_drain_waits_for_the_packets_it_is_told_of(virtual_rig: VirtualRig) -> None:
+    """``drain(packets=k)`` returns True only once k packets came in: with two sent it
+    says True for 2 and, after its timeout, False for 3."""
+    with serial.Serial(virtual_rig.device_path, 1_000_000, timeout=0.2) as port:
+        for _ in range(2):
+            port.write(from_hex("FF FF 01 02 01 FB"))
+            port.read(6)
+    assert virtual_rig.drain(packets=2)
+    start = time.perf_counter()
+    assert not virtual_rig.drain(timeout_s=0.05, packets=3)
+    assert time.perf_counter() - start >= 0.05

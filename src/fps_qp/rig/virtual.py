@@ -223,18 +223,22 @@ class VirtualRig:
         with self._lock:
             return [s.servo_id for s in self._servos]
 
-    def drain(self, quiet_s: float = 0.005, timeout_s: float = 2.0) -> bool:
+    def drain(self, quiet_s: float = 0.005, timeout_s: float = 2.0, packets: int = 0) -> bool:
         """Wait until every byte the host wrote has been handled.
 
         Returns True once the server has been idle with nothing to read for ``quiet_s``
-        [s] (the kernel hands pty data over asynchronously, hence the quiet period);
-        False after ``timeout_s`` [s].
+        [s] (the kernel hands pty data over asynchronously, hence the quiet period) and,
+        when the caller knows how many it sent, has received at least ``packets`` packets
+        (a loaded machine may hand data over later than the quiet period); False after
+        ``timeout_s`` [s].
         """
         deadline = time.perf_counter() + timeout_s
         quiet_since: float | None = None
         while time.perf_counter() < deadline:
             readable = self._master >= 0 and bool(select.select([self._master], [], [], 0)[0])
-            if self._idle.is_set() and not readable:
+            with self._lock:
+                short = len(self._received) < packets
+            if self._idle.is_set() and not readable and not short:
                 now = time.perf_counter()
                 quiet_since = now if quiet_since is None else quiet_since
                 if now - quiet_since >= quiet_s:
