@@ -215,7 +215,7 @@ class FastTick:
         starts, ends = robot.solid_link_ends
         smallest, i, j = evaluation_kernel(J, tip_in, rotation_in, joints, skew, offset, parallel, obstacles, radii,
                                            starts, ends, check, SELF_CONTACT_DISTANCE, buffer)
-        hit = ((int(i), int(j)) if i >= 0 else (-1, -1)) if check else None
+        hit = self_hit(i, j, check)
         k = obstacles.shape[0]
         return buffer, k, (float(smallest) if k else None), hit
 
@@ -260,6 +260,12 @@ class FastTick:
         """The tip Jacobian, shape (3, n), in :meth:`evaluate`'s buffer (a view)."""
         n, at = self.robot.n, self._tip_jacobian_at
         return buffer[at:at + 3 * n].reshape(3, n)
+
+
+def self_hit(i: int, j: int, checked: bool) -> tuple[int, int] | None:
+    """The self-collision answer of :func:`evaluation_kernel`'s ``(i, j)``: the pair,
+    ``(-1, -1)`` for none, None when not ``checked``."""
+    return ((int(i), int(j)) if i >= 0 else (-1, -1)) if checked else None
 
 
 _layout = interpreted(evaluation_layout)   # the same functions, for the Python side without a call into numba

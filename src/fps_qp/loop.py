@@ -103,8 +103,7 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
     dt = settings.dt
     q = controller.q0
     record = _Record(controller, q)
-    per_waypoint: list[int] = []
-    wp = on_wp = 0
+    wp = 0
     code = reason = None
     controller.set_waypoint(path, 0, settings.path_speed)
     # Compile or load the kernels before the clock starts, so that a machine's first run
@@ -116,7 +115,9 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
 
     def finish() -> LoopOutcome:
         changes = controller.method.weight_changes
-        return LoopOutcome(np.array(record.qs), np.array(record.tips), np.array(record.wps, dtype=int), wp,
+        wps = np.array(record.wps, dtype=int)
+        per_waypoint = np.bincount(wps[1:], minlength=wp + 1)[:wp].tolist()   # the ticks on each one reached
+        return LoopOutcome(np.array(record.qs), np.array(record.tips), wps, wp,
                            time.perf_counter() - start, record.min_clear, code, reason,
                            None if changes is None else list(changes), per_waypoint)
 
@@ -127,11 +128,6 @@ def run_loop(controller: Controller, path: np.ndarray, settings: LoopSettings,
                                  stall_ticks=settings.stall_iterations, path=path, waypoint=wp,
                                  path_speed=settings.path_speed)
         record.extend(track, wp)
-        done = 0
-        for at in track.reached_at:
-            per_waypoint.append(on_wp + at - done)
-            on_wp, done = 0, at
-        on_wp += track.ticks - done
         q, wp = track.q, track.waypoint
         if track.reached:
             return finish()

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .fast_tick import evaluation_kernel
+from .fast_tick import evaluation_kernel, self_hit
 from .geometry import SELF_CONTACT_DISTANCE, pair_index
 from .controller import Controller
 from .methods.base import Method
@@ -243,9 +243,9 @@ class _Fused:
 
     def retarget(self) -> None:
         """A new target (a path's next row) at the same configuration: its error there."""
-        at = self.fast._tip_at
-        self.error = self.space.tip_error(self.buffer[at:at + 3], self.task.target)
-        self.distance = self.space.distance(self.error, self.tolerance)
+        at, (tip_error, distance_of, _) = self.fast._tip_at, self.space_methods
+        self.error = tip_error(self.buffer[at:at + 3], self.task.target)
+        self.distance = distance_of(self.error, self.tolerance)
 
     def _ticks(self):
         """``tick(out)``: one tick, its ``q_next``, measure and clearance added to ``out``;
@@ -310,7 +310,7 @@ class _Fused:
             # Its own q, as Controller._evaluated gives it: the caller gets self.q in Track.q.
             here = Evaluation(None, None, self.q.copy(), self.fast, self.buffer, self.obstacles.shape[0])
             here._min_clearance = clearance
-            here._self_hit = ((int(i), int(j)) if i >= 0 else (-1, -1)) if self.check else None
+            here._self_hit = self_hit(i, j, self.check)
             here._finite_q = True
             task = self.task
             here._error = (task, task.target_serial, task.target, self.error)
